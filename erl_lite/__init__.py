@@ -1,0 +1,40 @@
+"""erl_lite: the library of the book *Evolutionary Reinforcement Learning for Continuous Control*.
+
+    import erl_lite as erl
+    run = erl.train("td3", "Pendulum-v1", steps=15_000, seed=0)
+    run.curve            # steps, return_mean, return_std, wall_time
+    erl.evaluate(run.policy, "Pendulum-v1", episodes=10, seed=100)
+"""
+
+from __future__ import annotations
+
+import os
+
+from .agents.ddpg import DDPG, DDPGConfig
+from .agents.reinforce import Reinforce, ReinforceConfig
+from .agents.sac import SAC, SACConfig
+from .agents.td3 import TD3, TD3Config
+from .buffer import Batch, ReplayBuffer
+from .envs import TASKS, Task, make_env
+from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
+from .rollout import evaluate, run_episode
+from .rundir import CheckpointError
+from .train import ALGORITHMS, EvalConfig, NonFiniteLossError, Policy, Run, train, valid_overrides
+
+SCALES = ("smoke", "book", "paper")
+
+
+def scale() -> str:
+    """The experiment scale of the chapters: ``ERL_LITE_SCALE`` = smoke | book (default) | paper."""
+    value = os.environ.get("ERL_LITE_SCALE", "book").strip().lower() or "book"
+    if value not in SCALES:
+        raise ValueError(f"ERL_LITE_SCALE must be one of {', '.join(SCALES)}; got {value!r}")
+    return value
+
+
+__all__ = [
+    "ALGORITHMS", "Batch", "CheckpointError", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
+    "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
+    "SAC", "SACConfig", "SCALES", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
+    "make_env", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",
+]

@@ -1,0 +1,127 @@
+"""TD3: Twin Delayed Deep Deterministic policy gradient (Fujimoto et al., 2018).
+
+Thesis 2.2.5, Algorithm 1. Per mini-batch (s, a, r, s', d) from the replay buffer D:
+
+    a'  = clip(pi'(s') + clip(eps, -c, c), -1, 1),      eps ~ N(0, sigma_target^2)
+    y   = r + gamma (1 - d) min_{i=1,2} Q'_i(s', a')     (clipped double Q)
+    phi_i <- phi_i - lr grad sum_i (Q_i(s, a) - y)^2     (both critics regress on y)
+    every d_policy updates:
+        theta <- theta + lr grad Q_1(s, pi(s))            (deterministic policy gradient)
+        phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..buffer import Batch
+from ..nets import DeterministicActor, TwinQ, adam, polyak_update
+from .base import CheckpointMixin, OffPolicyConfig, to_tensor
+
+
+@dataclass
+class TD3Config(OffPolicyConfig):
+    """Hyperparameters of TD3 (thesis / eTD3 code; ALGORITHMS.md).
+
+    Attributes
+    ----------
+    hidden_sizes : tuple of int, default (256, 256)
+    actor_lr, critic_lr : float, default 3e-4
+    gamma : float, default 0.99
+    tau : float, default 0.005
+    batch_size : int, default 256
+    buffer_size : int, default 1,000,000
+    start_steps : int or None, default None
+        Random warm-up; ``None`` takes the task's value, else 25,000 (eTD3 code; CEM-RL: 10,000).
+    updates_per_step : int, default 1
+    exploration_noise : float, default 0.1
+        Std of the Gaussian noise on the action while collecting: a = clip(pi(s) + N(0, 0.1), -1, 1).
+    policy_noise : float, default 0.2
+        Std of the target policy smoothing noise.
+    noise_clip : float, default 0.5
+        The smoothing noise is clipped to [-noise_clip, noise_clip].
+    policy_delay : int, default 2
+        Critic updates per actor and target update.
+    """
+
+    exploration_noise: float = 0.1
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+
+    paper_start_steps = 25_000
+
+
+class TD3(CheckpointMixin):
+    """A TD3 agent: actor, twin critics, their targets and optimisers.
+
+    Parameters
+    ----------
+    obs_dim, act_dim : int
+        Sizes of an observation and of an action (actions live in [-1, 1]).
+    config : TD3Config
+    seed : int, optional
+        Seeds the exploration noise (network initialisation uses torch's global RNG).
+    """
+
+    state_parts = ("actor", "critic", "target_actor", "target_critic", "actor_optimizer", "critic_optimizer")
+
+    def __init__(self, obs_dim: int, act_dim: int, config: TD3Config | None = None, seed: int | None = None):
+        self.config = config = config or TD3Config()
+        self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
+        self.critic = TwinQ(obs_dim, act_dim, config.hidden_sizes, n=2)
+        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr)
+        self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr)
+        self.rng = np.random.default_rng(seed)
+        self.num_updates = 0
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
+        """pi(s), plus N(0, exploration_noise^2) when exploring, clipped to [-1, 1]."""
+        action = self.actor(to_tensor(obs)).numpy()
+        if explore:
+            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=action.shape)
+        return np.clip(action, -1.0, 1.0)
+
+    @torch.no_grad()
+    def target(self, batch: Batch) -> torch.Tensor:
+        """The TD target y = r + gamma (1 - d) min_i Q'_i(s', a') with the smoothed target action a'."""
+        cfg = self.config
+        # a' = clip(pi'(s') + clip(eps, -c, c), -1, 1),  eps ~ N(0, policy_noise^2)
+        noise = (torch.randn_like(batch.action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+        next_action = (self.target_actor(batch.next_obs) + noise).clamp(-1.0, 1.0)
+        # y = r + gamma (1 - d) min_i Q'_i(s', a')
+        target_q = self.target_critic(batch.next_obs, next_action).min(dim=0).values
+        return batch.reward + cfg.gamma * (1.0 - batch.done) * target_q
+
+    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One TD3 update on a mini-batch; returns the losses (as tensors)."""
+        cfg = self.config
+        self.num_updates += 1
+
+        y = self.target(batch)
+
+        # both critics regress on y: sum_i mean (Q_i(s, a) - y)^2
+        q = self.critic(batch.obs, batch.action)
+        critic_loss = ((q - y) ** 2).mean(dim=1).sum()
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+        losses = {"critic_loss": critic_loss.detach()}
+
+        if self.num_updates % cfg.policy_delay == 0:
+            # actor ascends Q_1(s, pi(s)); the critic's weights get no gradient from it
+            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            actor_loss.backward(inputs=list(self.actor.parameters()))
+            self.actor_optimizer.step()
+            polyak_update(self.target_critic, self.critic, cfg.tau)
+            polyak_update(self.target_actor, self.actor, cfg.tau)
+            losses["actor_loss"] = actor_loss.detach()
+        return losses

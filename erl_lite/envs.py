@@ -1,0 +1,147 @@
+"""Environments: a Gymnasium env with actions rescaled to [-1, 1], and the book's task table.
+
+Every agent in the library sees actions in [-1, 1] (ALGORITHMS.md, Notation); the
+original bounds are kept so that a trained policy can act in the env's own action space.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+EnvSpec = str | Callable[[], gym.Env]
+
+
+@dataclass(frozen=True)
+class Task:
+    """A task of the book: its Gymnasium id, sizes, and a budget that shows learning on a laptop.
+
+    ``start_steps`` is the random warm-up that suits the task's small budget; the
+    large MuJoCo robots keep the algorithms' paper defaults (``None``).
+    """
+
+    env_id: str
+    thesis_id: str | None
+    obs_dim: int
+    act_dim: int
+    episode_length: int
+    small_budget: int
+    start_steps: int | None = None
+
+
+TASKS: dict[str, Task] = {
+    task.env_id: task
+    for task in [
+        Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=1_000),
+        Task("InvertedPendulum-v5", None, 4, 1, 1000, 30_000, start_steps=1_000),
+        Task("InvertedDoublePendulum-v5", None, 9, 1, 1000, 50_000, start_steps=1_000),
+        Task("Reacher-v5", None, 10, 2, 50, 50_000, start_steps=1_000),
+        Task("Hopper-v5", "Hopper-v3", 11, 3, 1000, 100_000),
+        Task("Walker2d-v5", "Walker2d-v3", 17, 6, 1000, 100_000),
+        Task("HalfCheetah-v5", "HalfCheetah-v3", 17, 6, 1000, 100_000),
+        Task("Ant-v5", "Ant-v3", 105, 8, 1000, 200_000),
+        Task("Humanoid-v5", "Humanoid-v3", 348, 17, 1000, 300_000),
+        Task("HumanoidStandup-v5", "HumanoidStandup-v2", 348, 17, 1000, 300_000),
+    ]
+}
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise a ValueError naming the valid choices if ``env_id`` is not a registered Gymnasium id."""
+    if env_id in gym.envs.registry:
+        return
+    close = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3, cutoff=0.6)
+    hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    raise ValueError(
+        f"unknown environment id {env_id!r}.{hint} The book's tasks are: "
+        f"{', '.join(TASKS)}; any other registered Gymnasium id with a bounded Box action "
+        "space works too, or pass a callable that returns a Gymnasium env."
+    )
+
+
+def env_name(env: EnvSpec) -> str:
+    """A printable name for an env given as an id or as a callable."""
+    if isinstance(env, str):
+        return env
+    return getattr(env, "__name__", type(env).__name__)
+
+
+def make_env(env: EnvSpec, seed: int | None = None, rescale: bool = True) -> gym.Env:
+    """Create an environment whose actions live in [-1, 1] (or in its own bounds, without ``rescale``).
+
+    Parameters
+    ----------
+    env : str or callable
+        A registered Gymnasium id (``"Hopper-v5"``) or a callable returning a Gymnasium env,
+        for a reader's own robot.
+    seed : int, optional
+        Seeds the first ``reset``. Later episodes continue the env's own random stream.
+    rescale : bool
+        Wrap the env so that its actions are in [-1, 1] (what every agent of the library sees).
+
+    Returns
+    -------
+    gymnasium.Env
+        The env, wrapped in ``RescaleAction(-1, 1)`` when ``rescale``. Its attribute
+        ``original_action_space`` holds the unscaled bounds.
+
+    Raises
+    ------
+    ValueError
+        For an unknown id, a callable that returns no Gymnasium env, or an action space that
+        is not a bounded ``Box``.
+    """
+    if isinstance(env, str):
+        check_env_id(env)
+        base = gym.make(env)
+    elif callable(env):
+        base = env()
+        if not isinstance(base, gym.Env):
+            raise ValueError(
+                f"the env callable returned {type(base).__name__}, not a gymnasium.Env"
+            )
+    else:
+        raise ValueError(
+            f"env must be a Gymnasium id (str) or a callable returning a gymnasium.Env, "
+            f"got {type(env).__name__}"
+        )
+    space = base.action_space
+    if not isinstance(space, gym.spaces.Box):
+        base.close()
+        raise ValueError(
+            f"{env_name(env)} has a {type(space).__name__} action space; this library handles "
+            "continuous control only: a gymnasium.spaces.Box with finite bounds"
+        )
+    if not (np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))):
+        base.close()
+        raise ValueError(
+            f"{env_name(env)} has an unbounded Box action space (low={space.low}, "
+            f"high={space.high}); actions are rescaled to [-1, 1], which needs finite bounds"
+        )
+    if not isinstance(base.observation_space, gym.spaces.Box) or len(
+        base.observation_space.shape
+    ) != 1:
+        base.close()
+        raise ValueError(
+            f"{env_name(env)} has observation space {base.observation_space}; the networks "
+            "take flat vectors: a one-dimensional gymnasium.spaces.Box"
+        )
+    if rescale:
+        unit = np.ones(space.shape, dtype=space.dtype)
+        wrapped = gym.wrappers.RescaleAction(base, -unit, unit)
+    else:
+        wrapped = base
+    wrapped.original_action_space = space
+    if seed is not None:
+        wrapped.reset(seed=seed)
+    return wrapped
+
+
+def to_env_action(action: np.ndarray, space: gym.spaces.Box) -> np.ndarray:
+    """Map an action from [-1, 1] to the bounds of ``space`` (the inverse of the rescaling)."""
+    low, high = space.low, space.high
+    return low + (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)

@@ -1,0 +1,174 @@
+"""erl.train and the run directory: the public contract, determinism, bad input, resume."""
+
+import functools
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from toy_envs import DiscreteEnv, PointEnv, UnboundedEnv
+
+import erl_lite as erl
+
+FAST = dict(hidden_sizes=(16, 16), batch_size=32, start_steps=50, eval_every=100, eval_episodes=2)
+
+
+def test_run_contract():
+    run = erl.train("td3", PointEnv, steps=300, seed=0, progress=False, **FAST)
+    assert list(run.curve.columns) == ["steps", "return_mean", "return_std", "wall_time"]
+    assert run.curve["steps"].tolist() == [0, 100, 200, 300]
+    action = run.policy(np.zeros(1, dtype=np.float32))
+    assert action.shape == (1,) and -2.0 <= action[0] <= 2.0  # the env's own bounds
+    json.dumps(run.config)
+    assert run.config["batch_size"] == 32 and run.config["policy_delay"] == 2 and run.config["steps"] == 300
+    assert run.config["hidden_sizes"] == [16, 16]
+
+
+def test_policy_acts_in_the_envs_own_action_space():
+    run = erl.train("td3", "Pendulum-v1", steps=100, seed=0, progress=False, **FAST)
+    observations = [np.array([np.cos(t), np.sin(t), 1.0], dtype=np.float32) for t in np.linspace(0, 6, 20)]
+    actions = np.array([run.policy(o) for o in observations])
+    # Pendulum's torque is in [-2, 2]: the policy's [-1, 1] action, scaled
+    assert np.allclose(actions, 2.0 * np.array([run.policy.normalized(o) for o in observations]), atol=1e-6)
+    mean, std = erl.evaluate(run.policy, "Pendulum-v1", episodes=2, seed=100)
+    assert np.isfinite(mean) and std >= 0
+    assert erl.evaluate(run.policy, "Pendulum-v1", episodes=2, seed=100) == (mean, std)
+
+
+def test_defaults_are_those_of_the_specification():
+    run = erl.train("sac", PointEnv, steps=60, seed=0, progress=False, eval_every=1000, eval_episodes=1)
+    cfg = run.config
+    assert (cfg["alpha"], cfg["autotune_alpha"], cfg["actor_lr"], cfg["critic_lr"], cfg["batch_size"]) == (0.05, False, 1e-3, 1e-3, 256)
+    assert (cfg["gamma"], cfg["tau"], cfg["hidden_sizes"], cfg["start_steps"]) == (0.99, 0.005, [256, 256], 10_000)
+    assert (cfg["eval_every"], cfg["eval_episodes"]) == (1000, 1)
+    td3 = erl.train("td3", PointEnv, steps=10, seed=0, progress=False, eval_episodes=1).config
+    assert (td3["actor_lr"], td3["start_steps"], td3["exploration_noise"], td3["policy_noise"], td3["noise_clip"], td3["policy_delay"]) == (3e-4, 25_000, 0.1, 0.2, 0.5, 2)
+    assert td3["eval_every"] == 5000 and td3["eval_episodes"] == 1
+    # a small task of the book's table brings its own short warm-up
+    assert erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config["start_steps"] == 1_000
+
+
+@pytest.mark.parametrize("algo", ["reinforce", "ddpg", "td3", "sac"])
+def test_same_seed_same_curve(algo):
+    extra = dict(batch_size=100) if algo == "reinforce" else {}
+    kwargs = {**FAST, **extra}
+    if algo == "reinforce":
+        kwargs.pop("start_steps")
+    a = erl.train(algo, PointEnv, steps=400, seed=3, progress=False, **kwargs)
+    b = erl.train(algo, PointEnv, steps=400, seed=3, progress=False, **kwargs)
+    c = erl.train(algo, PointEnv, steps=400, seed=4, progress=False, **kwargs)
+    cols = ["steps", "return_mean", "return_std"]
+    pd.testing.assert_frame_equal(a.curve[cols], b.curve[cols])
+    assert not a.curve["return_mean"].equals(c.curve["return_mean"])
+
+
+def test_every_step_counts_and_evaluation_is_not_counted():
+    made = []
+
+    def point_env():
+        made.append(PointEnv())
+        return made[-1]
+
+    run = erl.train("td3", point_env, steps=250, seed=0, progress=False, **FAST)
+    train_env, eval_env = made  # the training env is made first
+    assert train_env.total_steps == 250
+    assert eval_env.total_steps == 4 * 2 * 20  # evaluations at 0, 100, 200, 250: 2 episodes of 20 steps
+    assert run.curve["steps"].iloc[-1] == 250
+    assert len(run.agent.critic_optimizer.state) > 0
+
+
+# -- bad input: a clear error, nothing on disk ---------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(algo="td4"), "unknown algorithm 'td4'; valid: reinforce, ddpg, td3, sac"),
+        (dict(env="Pendulum-v0"), "unknown environment id 'Pendulum-v0'. Did you mean 'Pendulum-v1'"),
+        (dict(polcy_delay=3), "unknown hyperparameter 'polcy_delay' for td3; valid: .*policy_delay"),
+        (dict(alpha=0.1), "unknown hyperparameter 'alpha' for td3"),
+        (dict(steps=0), "steps must be a positive integer"),
+        (dict(steps=-5), "steps must be a positive integer"),
+        (dict(steps=2.5), "steps must be a positive integer"),
+        (dict(batch_size="big"), "batch_size must be int"),
+        (dict(batch_size=0), "batch_size must be a positive number"),
+        (dict(hidden_sizes=(64, -1)), "hidden_sizes must be a sequence of positive integers"),
+        (dict(env=DiscreteEnv), "Discrete action space; this library handles continuous control only"),
+        (dict(env=UnboundedEnv), "unbounded Box action space"),
+        (dict(env=42), "env must be a Gymnasium id"),
+    ],
+)
+def test_bad_input_is_refused_before_anything_is_written(tmp_path, kwargs, message):
+    args = dict(algo="td3", env="Pendulum-v1", steps=100)
+    args.update({k: kwargs.pop(k) for k in list(kwargs) if k in args})
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=message):
+        erl.train(args["algo"], args["env"], steps=args["steps"], out=out, progress=False, **kwargs)
+    assert not out.exists()
+
+
+def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    env = functools.partial(PointEnv, nan_reward_at=330)
+    with pytest.raises(erl.NonFiniteLossError, match=r"critic_loss became nan at environment step 33\d") as info:
+        erl.train("td3", env, steps=1000, seed=0, out=out, progress=False, **FAST)
+    assert 330 <= info.value.step <= 340
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert state["step"] < 330
+    assert not (out / "done").exists()
+    assert all(np.isfinite(p).all() for p in state["agent"]["critic"].values())
+
+
+def test_a_directory_holding_another_run_is_refused(tmp_path):
+    out = tmp_path / "run"
+    erl.train("td3", PointEnv, steps=120, seed=0, out=out, progress=False, **FAST)
+    before = (out / "curve.csv").read_text()
+    with pytest.raises(ValueError, match="holds another run .*seed: saved 0, asked 1"):
+        erl.train("td3", PointEnv, steps=120, seed=1, out=out, progress=False, **FAST)
+    assert (out / "curve.csv").read_text() == before
+
+
+def test_corrupt_and_foreign_checkpoints(tmp_path):
+    out = tmp_path / "run"
+    with pytest.raises(erl.NonFiniteLossError):  # leaves a run directory with a checkpoint, no done
+        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+    checkpoint = out / "checkpoint.pt"
+    good = checkpoint.read_bytes()
+
+    checkpoint.write_bytes(b"not a checkpoint")
+    with pytest.raises(erl.CheckpointError, match="corrupt or was not written by erl_lite"):
+        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+    assert checkpoint.read_bytes() == b"not a checkpoint"  # nothing overwritten
+
+    torch.save({"format": "someone-else", "weights": torch.zeros(3)}, checkpoint)
+    with pytest.raises(erl.CheckpointError, match="not an erl_lite-checkpoint-v1 file"):
+        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+
+    state = torch.load(__import__("io").BytesIO(good), weights_only=True)
+    state["algo"] = "sac"
+    torch.save(state, checkpoint)
+    with pytest.raises(erl.CheckpointError, match="checkpoint of 'sac', not of 'td3'"):
+        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+
+
+def test_resume_in_process_continues_exactly(tmp_path):
+    """Stopping at a checkpoint and resuming gives the uninterrupted run's curve, row for row."""
+    full = erl.train("sac", PointEnv, steps=600, seed=2, progress=False, **FAST)
+    out = tmp_path / "run"
+    with pytest.raises(erl.NonFiniteLossError):
+        # the NaN comes after the checkpoint at step 400 (an episode boundary after the eval at 400)
+        erl.train("sac", functools.partial(PointEnv, nan_reward_at=445), steps=600, seed=2, out=out, progress=False, **FAST)
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 400
+    # same config: the env's name is the same; resume with a healthy env
+    resumed = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
+    cols = ["steps", "return_mean", "return_std"]
+    pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
+    on_disk = pd.read_csv(out / "curve.csv")
+    pd.testing.assert_frame_equal(on_disk[cols], full.curve[cols])
+    assert (out / "done").exists() and (out / "policy.pt").exists()
+    # a finished run is loaded, not retrained
+    again = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
+    pd.testing.assert_frame_equal(again.curve[cols], full.curve[cols])
+    obs = np.array([0.3], dtype=np.float32)
+    assert np.allclose(again.policy(obs), resumed.policy(obs))

@@ -1,0 +1,45 @@
+"""Tiny Gymnasium environments whose behaviour the tests control."""
+
+import gymnasium as gym
+import numpy as np
+
+
+class PointEnv(gym.Env):
+    """A point on a line: obs = [x], action moves it by 0.1 a; reward -|x|; 20-step episodes.
+
+    ``nan_reward_at`` makes the reward NaN from that global step on (to test non-finite losses).
+    """
+
+    def __init__(self, episode_length: int = 20, nan_reward_at: int | None = None):
+        self.observation_space = gym.spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-2.0, 2.0, shape=(1,), dtype=np.float32)
+        self.episode_length = episode_length
+        self.nan_reward_at = nan_reward_at
+        self.total_steps = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = float(self.np_random.uniform(-1.0, 1.0))
+        self.t = 0
+        return np.array([self.x], dtype=np.float32), {}
+
+    def step(self, action):
+        self.x = float(np.clip(self.x + 0.1 * float(np.asarray(action).reshape(-1)[0]), -10, 10))
+        self.t += 1
+        self.total_steps += 1
+        reward = -abs(self.x)
+        if self.nan_reward_at is not None and self.total_steps >= self.nan_reward_at:
+            reward = float("nan")
+        return np.array([self.x], dtype=np.float32), reward, False, self.t >= self.episode_length, {}
+
+
+class UnboundedEnv(PointEnv):
+    def __init__(self):
+        super().__init__()
+        self.action_space = gym.spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
+
+
+class DiscreteEnv(PointEnv):
+    def __init__(self):
+        super().__init__()
+        self.action_space = gym.spaces.Discrete(3)
