@@ -15,6 +15,7 @@ from .agents.reinforce import Reinforce, ReinforceConfig
 from .agents.sac import SAC, SACConfig
 from .agents.td3 import TD3, TD3Config
 from .buffer import Batch, ReplayBuffer
+from .cem import SepCEM
 from .envs import TASKS, Task, make_env
 from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
 from .rollout import evaluate, run_episode
@@ -35,6 +36,6 @@ def scale() -> str:
 __all__ = [
     "ALGORITHMS", "Batch", "CheckpointError", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
     "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
-    "SAC", "SACConfig", "SCALES", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
+    "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
     "make_env", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",
 ]
