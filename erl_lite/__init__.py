@@ -20,7 +20,8 @@ from .envs import TASKS, Task, make_env
 from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
 from .rollout import evaluate, run_episode
 from .rundir import CheckpointError
-from .train import ALGORITHMS, EvalConfig, NonFiniteLossError, Policy, Run, train, valid_overrides
+from .session import EvalConfig, NonFiniteLossError
+from .train import ALGORITHMS, Policy, Run, train, valid_overrides
 
 SCALES = ("smoke", "book", "paper")
 

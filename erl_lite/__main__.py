@@ -13,7 +13,8 @@ import sys
 import typing
 
 from .rundir import CheckpointError
-from .train import ALGORITHMS, EvalConfig, NonFiniteLossError, config_fields, train
+from .session import EvalConfig, NonFiniteLossError
+from .train import ALGORITHMS, config_fields, train
 
 
 def hyperparameter_flags() -> dict[str, typing.Any]:

@@ -7,15 +7,17 @@ import numpy as np
 class PointEnv(gym.Env):
     """A point on a line: obs = [x], action moves it by 0.1 a; reward -|x|; 20-step episodes.
 
-    ``nan_reward_at`` makes the reward NaN from that global step on (to test non-finite losses).
+    ``nan_reward_at`` makes the reward NaN from that step on (to test non-finite losses),
+    counted in this env or, with a shared one-element list ``clock``, over all envs sharing it.
     """
 
-    def __init__(self, episode_length: int = 20, nan_reward_at: int | None = None):
+    def __init__(self, episode_length: int = 20, nan_reward_at: int | None = None, clock: list | None = None):
         self.observation_space = gym.spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-2.0, 2.0, shape=(1,), dtype=np.float32)
         self.episode_length = episode_length
         self.nan_reward_at = nan_reward_at
         self.total_steps = 0
+        self.clock = clock if clock is not None else [0]
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -27,8 +29,9 @@ class PointEnv(gym.Env):
         self.x = float(np.clip(self.x + 0.1 * float(np.asarray(action).reshape(-1)[0]), -10, 10))
         self.t += 1
         self.total_steps += 1
+        self.clock[0] += 1
         reward = -abs(self.x)
-        if self.nan_reward_at is not None and self.total_steps >= self.nan_reward_at:
+        if self.nan_reward_at is not None and self.clock[0] >= self.nan_reward_at:
             reward = float("nan")
         return np.array([self.x], dtype=np.float32), reward, False, self.t >= self.episode_length, {}
 
@@ -43,3 +46,39 @@ class DiscreteEnv(PointEnv):
     def __init__(self):
         super().__init__()
         self.action_space = gym.spaces.Discrete(3)
+
+
+class ScriptedEnv(gym.Env):
+    """Episodes of ``length`` steps whose returns are read from ``script`` in order (then 0):
+    the tests decide every fitness the hybrids see. Actions are ignored."""
+
+    def __init__(self, script=(), length: int = 5):
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.script, self.length = list(script), length
+        self.episodes, self.total_steps = 0, 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.episode_return = self.script[self.episodes] if self.episodes < len(self.script) else 0.0
+        self.episodes += 1
+        self.t = 0
+        return self.np_random.uniform(-1, 1, size=2).astype(np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        self.total_steps += 1
+        obs = self.np_random.uniform(-1, 1, size=2).astype(np.float32)
+        return obs, self.episode_return / self.length, False, self.t >= self.length, {}
+
+
+def scripted_factory(script, length=5):
+    """A factory whose first env (the training env) plays ``script``; later ones return 0."""
+    made = []
+
+    def make():
+        made.append(ScriptedEnv(script if not made else (), length))
+        return made[-1]
+
+    make.made = made
+    return make

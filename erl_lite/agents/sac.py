@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from ..buffer import Batch
-from ..nets import GaussianActor, TwinQ, adam, polyak_update
+from ..nets import GaussianActor, TwinQ, adam, polyak_update, set_flat_params
 from .base import CheckpointMixin, OffPolicyConfig, to_tensor
 
 
@@ -140,6 +140,11 @@ class SAC(CheckpointMixin):
 
         polyak_update(self.target_critic, self.critic, cfg.tau)
         return losses
+
+    def load_actor(self, flat_params: np.ndarray) -> None:
+        """Swap in an actor (CEM-SAC): actor <- theta, fresh actor optimiser; critics and alpha stay."""
+        set_flat_params(self.actor, flat_params)
+        self.actor_optimizer = adam(self.actor.parameters(), self.config.actor_lr)
 
     def state_dict(self) -> dict:
         state = super().state_dict()

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ..buffer import Batch
-from ..nets import DeterministicActor, TwinQ, adam, polyak_update
+from ..nets import DeterministicActor, TwinQ, adam, polyak_update, set_flat_params
 from .base import CheckpointMixin, OffPolicyConfig, to_tensor
 
 
@@ -101,27 +101,41 @@ class TD3(CheckpointMixin):
         return batch.reward + cfg.gamma * (1.0 - batch.done) * target_q
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """One TD3 update on a mini-batch; returns the losses (as tensors)."""
-        cfg = self.config
+        """One TD3 update on a mini-batch: the critics, and every ``policy_delay`` updates the
+        actor and the targets. Returns the losses (as tensors)."""
         self.num_updates += 1
+        losses = {"critic_loss": self.update_critic(batch)}
+        if self.num_updates % self.config.policy_delay == 0:
+            losses["actor_loss"] = self.update_actor(batch)
+            self.update_targets()
+        return losses
 
+    def update_critic(self, batch: Batch) -> torch.Tensor:
+        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2; returns the loss."""
         y = self.target(batch)
-
-        # both critics regress on y: sum_i mean (Q_i(s, a) - y)^2
         q = self.critic(batch.obs, batch.action)
         critic_loss = ((q - y) ** 2).mean(dim=1).sum()
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_optimizer.step()
-        losses = {"critic_loss": critic_loss.detach()}
+        return critic_loss.detach()
 
-        if self.num_updates % cfg.policy_delay == 0:
-            # actor ascends Q_1(s, pi(s)); the critic's weights get no gradient from it
-            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
-            self.actor_optimizer.zero_grad(set_to_none=True)
-            actor_loss.backward(inputs=list(self.actor.parameters()))
-            self.actor_optimizer.step()
-            polyak_update(self.target_critic, self.critic, cfg.tau)
-            polyak_update(self.target_actor, self.actor, cfg.tau)
-            losses["actor_loss"] = actor_loss.detach()
-        return losses
+    def update_actor(self, batch: Batch) -> torch.Tensor:
+        """The actor ascends Q_1(s, pi(s)); returns the loss."""
+        # the critic's weights get no gradient from the actor's loss
+        actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward(inputs=list(self.actor.parameters()))
+        self.actor_optimizer.step()
+        return actor_loss.detach()
+
+    def update_targets(self) -> None:
+        """phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta."""
+        polyak_update(self.target_critic, self.critic, self.config.tau)
+        polyak_update(self.target_actor, self.actor, self.config.tau)
+
+    def load_actor(self, flat_params: np.ndarray) -> None:
+        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta, fresh actor optimiser."""
+        set_flat_params(self.actor, flat_params)
+        self.target_actor.load_state_dict(self.actor.state_dict())
+        self.actor_optimizer = adam(self.actor.parameters(), self.config.actor_lr)

@@ -1,0 +1,93 @@
+"""What the hybrids share: the per-generation record the chapters plot."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pandas as pd
+
+from ..cem import SepCEM
+from ..session import NonFiniteLossError
+
+GENERATION_COLUMNS = [
+    "generation", "steps", "individual", "origin", "fitness", "parent_fitness",
+    "env_steps", "gradient_steps", "rounds", "elite", "cem_var",
+]
+
+
+class GenerationLog:
+    """One row per individual and generation: where it came from (a CEM sample or a
+    gradient-trained actor), its fitness (and its parent's, for a trained actor), the
+    environment and gradient steps and training rounds it received, whether the refit
+    selected it as an elite, and the CEM's mean variance after the refit.
+
+    Written to ``generations.csv`` in the run directory as each generation ends.
+    """
+
+    def __init__(self, recorder):
+        self.recorder = recorder
+        self.rows: list[dict] = []
+        self.path = recorder.run_dir.path / "generations.csv" if recorder.run_dir is not None else None
+
+    @property
+    def generation(self) -> int:
+        return self.rows[-1]["generation"] if self.rows else 0
+
+    def add_generation(self, step: int, individuals: list[dict], cem: SepCEM, told: np.ndarray) -> None:
+        """Record a generation. ``individuals``: dicts with origin, fitness and optionally
+        parent_fitness, env_steps, gradient_steps, rounds; ``told``: which ones the refit saw."""
+        fitness = np.array([ind["fitness"] for ind in individuals], dtype=np.float64)
+        candidates = np.flatnonzero(told)
+        elite = np.zeros(len(individuals), dtype=bool)
+        if len(candidates) >= cem.n_elite:
+            # the refit's own ranking: best first, ties by position (a stable sort)
+            elite[candidates[np.argsort(-fitness[candidates], kind="stable")[: cem.n_elite]]] = True
+        generation = self.generation + 1
+        cem_var = float(cem.var.mean())
+        new_rows = []
+        for i, ind in enumerate(individuals):
+            new_rows.append({
+                "generation": generation, "steps": int(step), "individual": i, "origin": ind["origin"],
+                "fitness": float(ind["fitness"]), "parent_fitness": float(ind.get("parent_fitness", math.nan)),
+                "env_steps": int(ind.get("env_steps", 0)), "gradient_steps": int(ind.get("gradient_steps", 0)),
+                "rounds": int(ind.get("rounds", 0)), "elite": bool(elite[i]), "cem_var": cem_var,
+            })
+        self.rows.extend(new_rows)
+        if self.path is not None:
+            write_header = not self.path.exists()
+            with open(self.path, "a", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=GENERATION_COLUMNS)
+                if write_header:
+                    writer.writeheader()
+                writer.writerows(new_rows)
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.rows, columns=GENERATION_COLUMNS)
+
+    def state(self) -> list:
+        return [[row[c] for c in GENERATION_COLUMNS] for row in self.rows]
+
+    def load_state(self, rows: list) -> None:
+        """Continue from a checkpoint (rows written after it are dropped from the file)."""
+        self.rows = [dict(zip(GENERATION_COLUMNS, r, strict=True)) for r in rows]
+        if self.path is not None:
+            self.frame().to_csv(self.path, index=False)
+
+
+def check_fitness(fitness, step: int, recorder) -> None:
+    """Stop the run (keeping its last checkpoint) if a fitness is NaN or infinite."""
+    fitness = np.asarray(fitness, dtype=np.float64)
+    if not np.all(np.isfinite(fitness)):
+        where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""
+        raise NonFiniteLossError(
+            f"a fitness became {fitness[~np.isfinite(fitness)][0]} by environment step {step}; the run stopped{where}. "
+            "Check the rewards of the env.",
+            step,
+        )
+
+
+def act_with(algo):
+    """The deterministic action of a hybrid's CEM mean (what the curve evaluates)."""
+    return lambda obs: algo.act(obs, explore=False)

@@ -1,0 +1,241 @@
+"""The thesis' scheme: eTD3 (with TD3) and CEM-SAC (with SAC), one implementation.
+
+Thesis chapter 3; NICS 2021 (eTD3); CEC 2022 Algorithm 4 (CEM-SAC). One shared agent
+(critics, target critics, replay buffer, SAC's temperature) persists across generations;
+the actors of a CEM population are swapped into it and trained with real episodes, each
+for as long as it takes to beat its own starting fitness:
+
+    random warm-up: start_steps uniformly random actions into the buffer (counted)
+    for each generation:
+        1. sample N/2 actors theta_i^CEM from CEM (elitism: the last is the previous best)
+        2. one episode each, training-mode actions, into the buffer: fitness f_i^CEM
+        3. for each i: theta_i^EL <- theta_i^CEM, fresh actor optimiser, steps_i = 0; repeat
+               a round: episodes_per_round training episodes (after each environment step,
+                        updates_per_step gradient updates of the agent's own algorithm),
+               then one evaluation episode (training-mode, into the buffer): f_i^EL
+           until f_i^EL > improve_ratio * f_i^CEM or steps_i >= budget_per_actor
+        4. refit CEM on the N/2 best of the N merged individuals {theta^CEM} u {theta^EL}
+        5. evaluate the CEM mean over 10 deterministic episodes (not counted, not buffered)
+
+Every environment step counts against the budget; when it runs out in the middle of a
+generation, the generation stops there and CEM is refitted on the individuals that have a
+fitness, so that no method gets more steps than another.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..agents.sac import SAC, SACConfig
+from ..agents.td3 import TD3, TD3Config
+from ..buffer import ReplayBuffer
+from ..nets import GaussianActor, get_flat_params, set_flat_params
+from ..session import check_finite, episode_seed, rng_states, set_rng_states
+from .cem_rl import CEMParams, make_cem
+from .common import GenerationLog, act_with, check_fitness
+
+
+@dataclass
+class ERLParams:
+    """Hyperparameters of the thesis' scheme (ALGORITHMS.md; paper values, reference code in brackets).
+
+    Attributes
+    ----------
+    improve_ratio : float, default 1.0
+        Train an actor until f^EL > improve_ratio * f^CEM (strictly). [reference code: 1.3;
+        with a negative f^CEM, 1.3 f^CEM is an easier bar than f^CEM.]
+    budget_per_actor : int, default 5,000
+        The most environment steps spent training one actor in a generation (training
+        episodes and its evaluation episodes), checked after each round.
+    episodes_per_round : int
+        Training episodes per round: eTD3 5, CEM-SAC 3.
+    updates_per_step : int
+        Gradient updates per environment step in the training episodes: eTD3 3, CEM-SAC 2.
+    raised_updates_per_step : int
+        updates_per_step once ``raise_at`` of the budget is used: eTD3 3, CEM-SAC 3 (paper).
+        [reference code of CEM-SAC: 1 raised to 2.]
+    raise_at : float, default 0.1
+        The fraction of the budget after which ``raised_updates_per_step`` applies.
+    elitism : bool, default True
+    """
+
+    improve_ratio: float = 1.0
+    budget_per_actor: int = 5_000
+    raise_at: float = 0.1
+    elitism: bool = True
+
+
+@dataclass
+class ETD3Config(ERLParams, CEMParams, TD3Config):
+    """Hyperparameters of eTD3: those of ERLParams, CEMParams and TD3Config.
+
+    Attributes
+    ----------
+    episodes_per_round : int, default 5
+    updates_per_step : int, default 3
+    raised_updates_per_step : int, default 3
+    start_steps : int or None, default None
+        The random warm-up (None: the task's value from erl_lite.TASKS, else 25,000).
+    parallel_eval : bool
+        Unused: the scheme evaluates its actors one at a time, with exploration.
+    """
+
+    episodes_per_round: int = 5
+    updates_per_step: int = 3
+    raised_updates_per_step: int = 3
+
+    paper_start_steps = 25_000
+
+
+@dataclass
+class CEMSACConfig(ERLParams, CEMParams, SACConfig):
+    """Hyperparameters of CEM-SAC: those of ERLParams, CEMParams and SACConfig (fixed alpha 0.05).
+
+    Attributes
+    ----------
+    episodes_per_round : int, default 3
+    updates_per_step : int, default 2
+    raised_updates_per_step : int, default 3
+    start_steps : int or None, default None
+        The random warm-up (None: the task's value from erl_lite.TASKS, else 10,000).
+    parallel_eval : bool
+        Unused: the scheme evaluates its actors one at a time, with exploration.
+    """
+
+    episodes_per_round: int = 3
+    updates_per_step: int = 2
+    raised_updates_per_step: int = 3
+
+    paper_start_steps = 10_000
+
+
+class ERL:
+    """The shared agent (TD3 for eTD3, SAC for CEM-SAC) and the CEM over its actor's parameters.
+
+    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy`` runs
+    (deterministically: tanh of the mean for SAC's Gaussian actor).
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig, seed: int | None = None):
+        self.config = config
+        self.agent = SAC(obs_dim, act_dim, config, seed=seed) if isinstance(config, SACConfig) else TD3(obs_dim, act_dim, config, seed=seed)
+        self.actor = copy.deepcopy(self.agent.actor).requires_grad_(False)
+        self.cem = make_cem(get_flat_params(self.actor), config, seed=seed, pop_size=config.pop_size // 2)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
+        """The CEM mean's deterministic action."""
+        obs_t = torch.as_tensor(obs, dtype=torch.float32)
+        action = self.actor.act_deterministic(obs_t) if isinstance(self.actor, GaussianActor) else self.actor(obs_t)
+        return action.numpy()
+
+    def sync_mean(self) -> None:
+        set_flat_params(self.actor, self.cem.mean)
+
+    def state_dict(self) -> dict:
+        return {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(), "agent": self.agent.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.cem.load_state_dict(state["cem"])
+        self.actor.load_state_dict(state["actor"])
+        self.agent.load_state_dict(state["agent"])
+
+
+class BudgetSpent(Exception):
+    """The run's budget of environment steps is used up (in the middle of a generation)."""
+
+
+def erl_loop(erl: ERL, ctx) -> None:
+    """The generation loop of eTD3 and CEM-SAC (see the module docstring)."""
+    cfg, env, recorder, steps, rng = ctx.cfg, ctx.env, ctx.recorder, ctx.steps, ctx.rng
+    agent, cem = erl.agent, erl.cem
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    buffer = ReplayBuffer(obs_dim, act_dim, min(cfg.buffer_size, steps), seed=int(rng.integers(2**31)))
+    log = GenerationLog(recorder)
+    step = 0
+    if ctx.resume is not None:
+        erl.load_state_dict(ctx.resume["agent"])
+        buffer.load_state_dict(ctx.resume["buffer"])
+        log.load_state(ctx.resume["log"])
+        set_rng_states(ctx.resume["rng"], rng)
+        step = ctx.resume["step"]
+
+    def episode(learn: bool) -> tuple[float, int]:
+        """One episode of the agent's current actor with training-mode actions, into the
+        buffer; with ``learn``, gradient updates after every step. Returns (return, length)."""
+        nonlocal step
+        obs, _ = env.reset(seed=episode_seed(rng))
+        total, length, done = 0.0, 0, False
+        while not done:
+            if step >= steps:
+                raise BudgetSpent
+            action = agent.act(obs, explore=True)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            buffer.add(obs, action, reward, next_obs, terminated)
+            step += 1
+            total, length = total + float(reward), length + 1
+            if learn:
+                updates = cfg.raised_updates_per_step if step >= cfg.raise_at * steps else cfg.updates_per_step
+                for _ in range(updates):
+                    check_finite(agent.update(buffer.sample(cfg.batch_size)), step, recorder)
+            obs, done = next_obs, terminated or truncated
+        return total, length
+
+    if ctx.resume is None:
+        recorder.evaluate(0, act_with(erl))
+        # the random warm-up fills the buffer (and counts against the budget)
+        obs = env.reset(seed=episode_seed(rng))[0] if cfg.start_steps > 0 else None
+        while step < min(cfg.start_steps, steps):
+            action = rng.uniform(-1.0, 1.0, size=act_dim).astype(np.float32)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            buffer.add(obs, action, reward, next_obs, terminated)
+            step += 1
+            obs = env.reset(seed=episode_seed(rng))[0] if terminated or truncated else next_obs
+        recorder.progress(step)
+
+    while step < steps:
+        cem_actors = cem.ask()  # 1. N/2 actors (elitism: the last one is the previous best)
+        sampled, trained = [], []
+        try:
+            for theta in cem_actors:  # 2. one episode each: f^CEM
+                agent.load_actor(theta)
+                fitness, length = episode(learn=False)
+                sampled.append({"origin": "cem", "fitness": fitness, "env_steps": length})
+            for i, theta in enumerate(cem_actors):  # 3. train each until it beats its own fitness
+                agent.load_actor(theta)
+                start, rounds, updates_before = step, 0, agent.num_updates
+                while True:
+                    for _ in range(cfg.episodes_per_round):
+                        episode(learn=True)
+                    fitness, _ = episode(learn=False)
+                    rounds += 1
+                    if fitness > cfg.improve_ratio * sampled[i]["fitness"] or step - start >= cfg.budget_per_actor:
+                        break
+                trained.append({
+                    "origin": "trained", "fitness": fitness, "parent_fitness": sampled[i]["fitness"],
+                    "env_steps": step - start, "gradient_steps": agent.num_updates - updates_before,
+                    "rounds": rounds, "theta": get_flat_params(agent.actor),
+                })
+        except BudgetSpent:
+            pass  # the generation stops here: refit on the individuals that have a fitness
+        # 4. merge both halves, refit CEM on the N/2 best
+        individuals = sampled + trained
+        solutions = np.array([*cem_actors[: len(sampled)], *[t.pop("theta") for t in trained]])
+        told = np.ones(len(individuals), dtype=bool)
+        check_fitness([ind["fitness"] for ind in individuals], step, recorder)
+        if len(individuals) >= cem.n_elite:
+            cem.tell(solutions, [ind["fitness"] for ind in individuals])
+            erl.sync_mean()
+        if individuals:
+            log.add_generation(step, individuals, cem, told)
+        # 5. the learning-curve point: the CEM mean, not counted, not buffered
+        recorder.evaluate(step, act_with(erl))
+        recorder.progress(step)
+        recorder.save_checkpoint({
+            "step": step, "agent": erl.state_dict(), "buffer": buffer.state_dict(), "log": log.state(), "rng": rng_states(rng),
+        })
+    return log.frame()

@@ -1,0 +1,152 @@
+"""What every training loop shares: the evaluation schedule and learning curve, the progress
+bar, checkpoints, the random states, and the check for non-finite losses."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import torch
+from tqdm.auto import tqdm
+
+from .rollout import evaluate_episodes
+from .rundir import CURVE_COLUMNS, RunDirectory
+
+
+@dataclass
+class EvalConfig:
+    """The evaluation schedule (ALGORITHMS.md, evaluation protocol).
+
+    Attributes
+    ----------
+    eval_every : int, default 5,000
+        Environment steps between evaluations (one also at step 0 and one at the end).
+    eval_episodes : int, default 10
+        Deterministic episodes per evaluation.
+    """
+
+    eval_every: int = 5_000
+    eval_episodes: int = 10
+
+
+class NonFiniteLossError(RuntimeError):
+    """A loss became NaN or infinite; the run stopped at ``step`` and its last checkpoint is kept."""
+
+    def __init__(self, message: str, step: int):
+        super().__init__(message)
+        self.step = step
+
+
+class Recorder:
+    """The evaluation schedule, the learning curve, the progress bar and the checkpoints of a run.
+
+    Shared by every algorithm's loop; the loop decides *when* a checkpoint is safe (an
+    episode or generation boundary) and what goes in it.
+    """
+
+    def __init__(self, config: dict, eval_config: EvalConfig, eval_env: gym.Env, run_dir: RunDirectory | None, progress: bool):
+        self.config = config
+        self.eval_config = eval_config
+        self.eval_env = eval_env
+        self.run_dir = run_dir
+        self.rows: list[dict] = []
+        self.wall_time = 0.0
+        self._started = time.perf_counter()
+        self.checkpoint_pending = False
+        self.eval_seed = 2**20 + 1000 * config["seed"]  # the same start states at every evaluation
+        self.bar = tqdm(total=config["steps"], unit="step", disable=not progress, dynamic_ncols=True, desc=f"{config['algo']} {config['env']}")
+
+    @property
+    def next_eval(self) -> int:
+        """Step of the next scheduled evaluation: 0, eval_every, 2 eval_every, ..."""
+        return len(self.rows) * self.eval_config.eval_every
+
+    def elapsed(self) -> float:
+        return self.wall_time + time.perf_counter() - self._started
+
+    def evaluate(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> dict:
+        """Evaluate ``act`` (deterministic, in [-1, 1]) and append a row to the curve."""
+        returns = evaluate_episodes(act, self.eval_env, self.eval_config.eval_episodes, self.eval_seed)
+        row = {"steps": int(step), "return_mean": float(returns.mean()), "return_std": float(returns.std()), "wall_time": round(self.elapsed(), 3)}
+        self.rows.append(row)
+        if self.run_dir is not None:
+            self.run_dir.append_curve_row(row)
+        self.checkpoint_pending = True
+        self.bar.set_postfix_str(f"eval {row['return_mean']:.1f} ± {row['return_std']:.1f}")
+        return row
+
+    def maybe_evaluate(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> None:
+        """Evaluate if ``step`` has reached the next scheduled evaluation."""
+        if step >= self.next_eval:
+            self.evaluate(step, act)
+
+    def finish_curve(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> None:
+        """The final evaluation at the end of the budget (unless one was just made there)."""
+        if not self.rows or self.rows[-1]["steps"] < step:
+            self.evaluate(step, act)
+
+    def progress(self, step: int) -> None:
+        self.bar.update(step - self.bar.n)
+
+    def state(self) -> dict:
+        return {"curve_rows": [list(r.values()) for r in self.rows], "wall_time": self.elapsed()}
+
+    def load_state(self, state: dict) -> None:
+        self.rows = [dict(zip(CURVE_COLUMNS, r, strict=True)) for r in state["curve_rows"]]
+        self.wall_time = state["wall_time"]
+        self._started = time.perf_counter()
+        if self.run_dir is not None:
+            self.run_dir.truncate_curve(self.rows)
+
+    def save_checkpoint(self, state: dict) -> None:
+        if self.run_dir is not None:
+            self.run_dir.save_checkpoint({"algo": self.config["algo"], "config": self.config, "recorder": self.state(), **state})
+        self.checkpoint_pending = False
+
+    def curve(self) -> pd.DataFrame:
+        return pd.DataFrame(self.rows, columns=CURVE_COLUMNS)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def rng_states(loop_rng: np.random.Generator) -> dict:
+    return {"torch": torch.get_rng_state(), "numpy": loop_rng.bit_generator.state}
+
+
+def set_rng_states(state: dict, loop_rng: np.random.Generator) -> None:
+    torch.set_rng_state(state["torch"])
+    loop_rng.bit_generator.state = state["numpy"]
+
+
+def check_finite(losses: dict[str, torch.Tensor], step: int, recorder: Recorder) -> None:
+    for name, value in losses.items():
+        if not torch.isfinite(value):
+            where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""
+            raise NonFiniteLossError(
+                f"{name} became {float(value)} at environment step {step}; the run stopped{where}. "
+                "Check the rewards and observations of the env, or lower the learning rates.",
+                step,
+            )
+
+
+def episode_seed(loop_rng: np.random.Generator) -> int:
+    return int(loop_rng.integers(2**31))
+
+
+@dataclass
+class Context:
+    """What a training loop works with."""
+
+    env: gym.Env  # the training env (actions in [-1, 1])
+    new_env: Callable[[], gym.Env]  # another env of the same task (to run a population side by side)
+    cfg: Any  # the agent's hyperparameters
+    recorder: Recorder
+    steps: int  # the budget
+    rng: np.random.Generator  # the loop's random stream (env seeds, random actions)
+    resume: dict | None  # the checkpoint to continue from

@@ -1,0 +1,133 @@
+"""The hybrids' mechanism on environments whose returns the tests control, and their contract."""
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from toy_envs import PointEnv, scripted_factory
+
+import erl_lite as erl
+from erl_lite.nets import DeterministicActor, get_flat_params
+from erl_lite.rollout import population_episodes
+
+TINY = dict(hidden_sizes=(8,), batch_size=8, start_steps=0, eval_episodes=1)
+
+
+def erl_run(algo, script, steps, **kwargs):
+    factory = scripted_factory(script)
+    run = erl.train(algo, factory, steps=steps, seed=0, progress=False, **{**TINY, "pop_size": 4, "episodes_per_round": 1, **kwargs})
+    return run, factory.made[0]
+
+
+@pytest.mark.parametrize("algo", ["etd3", "cem-sac"])
+def test_training_stops_exactly_when_the_actor_beats_its_own_fitness(algo):
+    # episodes of generation 1, in order: f^CEM of actors 0 and 1, then actor 0's rounds
+    # (a training episode, an evaluation), then actor 1's
+    script = [10.0, -4.0, 0.0, 10.0, 0.0, 10.5, 0.0, -4.0, 0.0, -3.9]
+    run, env = erl_run(algo, script, steps=len(script) * 5)
+    g = run.generations
+    assert g["origin"].tolist() == ["cem", "cem", "trained", "trained"]
+    assert g["fitness"].tolist() == pytest.approx([10.0, -4.0, 10.5, -3.9])
+    assert g["parent_fitness"].iloc[2:].tolist() == pytest.approx([10.0, -4.0])
+    # equal is not better (ratio 1.0 is strict): both need a second round
+    assert g["rounds"].iloc[2:].tolist() == [2, 2]
+    assert g["env_steps"].tolist() == [5, 5, 20, 20]
+    assert (g["gradient_steps"].iloc[2:] > 0).all()
+    # the merge keeps the N/2 best of both halves
+    assert g["elite"].tolist() == [True, False, True, False]
+    assert env.total_steps == run.curve["steps"].iloc[-1] == 50
+
+
+def test_improve_ratio_1_3_is_an_easier_bar_for_negative_fitness():
+    script = [10.0, -4.0, 0.0, 10.0, 0.0, 13.5, 0.0, -4.0]
+    run, _ = erl_run("etd3", script, steps=40, improve_ratio=1.3)
+    g = run.generations
+    # 10 is not > 13; 13.5 is: two rounds. -4 > 1.3 * -4 = -5.2: one round
+    assert g["rounds"].iloc[2:].tolist() == [2, 1]
+
+
+def test_the_budget_per_actor_is_respected():
+    run, _ = erl_run("cem-sac", [1.0] * 4, steps=120, budget_per_actor=15)  # never improves after the first 4
+    trained = run.generations.query("origin == 'trained'")
+    # each round is 2 episodes (10 steps): after round 1, 10 < 15; after round 2, 20 >= 15
+    assert trained["rounds"].iloc[:2].tolist() == [2, 2]
+    assert trained["env_steps"].iloc[:2].tolist() == [20, 20]
+
+
+@pytest.mark.parametrize("steps", [37, 61, 88])
+def test_the_budget_is_never_exceeded_and_counts_every_step(steps):
+    for algo in ("etd3", "cem-sac"):
+        run, env = erl_run(algo, [], steps=steps, start_steps=7)
+        assert env.total_steps == steps
+        assert run.curve["steps"].iloc[-1] == steps
+    factory = scripted_factory([])
+    run = erl.train("cem-td3", factory, steps=steps, seed=0, progress=False, **{**TINY, "pop_size": 4})
+    assert sum(e.total_steps for e in factory.made if e is not factory.made[1]) == steps  # [1] is the eval env
+    assert run.curve["steps"].iloc[-1] == steps
+
+
+def test_cem_td3_trains_half_the_population_after_start_steps():
+    factory = scripted_factory([])
+    run = erl.train("cem-td3", factory, steps=200, seed=0, progress=False, **{**TINY, "pop_size": 4, "start_steps": 30})
+    g = run.generations
+    first = g[g.generation == 1]
+    assert (first["origin"] == "cem").all() and (first["gradient_steps"] == 0).all()
+    late = g[g.generation == g.generation.max()]
+    assert late["origin"].tolist() == ["trained", "trained", "cem", "cem"]
+    # actor_steps = the previous generation's environment steps (4 episodes of 5 steps)
+    assert late["gradient_steps"].tolist() == [20, 20, 0, 0]
+
+
+def test_each_generation_is_one_curve_point_and_the_record_is_complete(tmp_path):
+    run = erl.train("cem-sac", PointEnv, steps=600, seed=1, out=tmp_path / "run", progress=False, **{**TINY, "pop_size": 4, "budget_per_actor": 40})
+    g = run.generations
+    assert list(g.columns) == ["generation", "steps", "individual", "origin", "fitness", "parent_fitness",
+                               "env_steps", "gradient_steps", "rounds", "elite", "cem_var"]
+    per_generation = g.groupby("generation")
+    assert (per_generation.size().iloc[:-1] == 4).all()
+    assert (per_generation["elite"].sum() == 2).all()
+    assert run.curve["steps"].tolist()[1:] == per_generation["steps"].first().tolist()
+    on_disk = pd.read_csv(tmp_path / "run" / "generations.csv")
+    pd.testing.assert_frame_equal(on_disk[["generation", "fitness", "elite"]], g[["generation", "fitness", "elite"]])
+    assert "eval_every" not in run.config
+    with pytest.raises(ValueError, match="unknown hyperparameter 'eval_every' for cem-sac"):
+        erl.train("cem-sac", PointEnv, steps=100, eval_every=10)
+
+
+@pytest.mark.parametrize("algo", ["cem", "cem-td3", "etd3", "cem-sac"])
+def test_resume_at_a_generation_boundary_continues_exactly(tmp_path, algo):
+    kwargs = {**TINY, "pop_size": 4, "start_steps": 40}
+    if algo in ("etd3", "cem-sac"):
+        kwargs.update(budget_per_actor=40, episodes_per_round=1)
+    if algo == "cem":
+        kwargs = {k: v for k, v in kwargs.items() if k in ("hidden_sizes", "eval_episodes", "pop_size")}
+    full = erl.train(algo, PointEnv, steps=500, seed=0, progress=False, **kwargs)
+    out = tmp_path / "run"
+    # stop the run part-way by a failing env, then resume it with a healthy one
+    with pytest.raises(erl.NonFiniteLossError):
+        clock = [0]  # steps over all the envs of the run (CEM runs its population side by side)
+        erl.train(algo, lambda: PointEnv(nan_reward_at=300, clock=clock), steps=500, seed=0, out=out, progress=False, **kwargs)
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] < 300
+    resumed = erl.train(algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs)
+    cols = ["steps", "return_mean", "return_std"]
+    pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
+    pd.testing.assert_frame_equal(resumed.generations.drop(columns=[]), full.generations)
+
+
+def test_parallel_and_sequential_population_evaluation_take_the_same_actions():
+    torch.manual_seed(0)
+    template = DeterministicActor(17, 6, (64, 64))
+    population = erl.SepCEM(get_flat_params(template), sigma_init=1e-2, pop_size=5, seed=0).ask()
+    actions = {}
+    for parallel in (False, True):
+        envs = [erl.make_env(lambda: gym.make("HalfCheetah-v5", max_episode_steps=100)) for _ in range(5)]
+        record = {i: [] for i in range(5)}
+        returns, lengths, finished = population_episodes(
+            template, population, envs, seeds=list(range(5)), parallel=parallel,
+            on_step=lambda i, o, a, r, o2, d, record=record: record[i].append(a.copy()),
+        )
+        actions[parallel] = np.array([record[i] for i in range(5)])
+        assert lengths.tolist() == [100] * 5 and finished.all()
+    assert actions[True].shape == (5, 100, 6)
+    assert np.allclose(actions[True], actions[False], atol=1e-5)
