@@ -12,3 +12,4 @@ test:
 
 bench:
 	python benchmarks/throughput.py
+	python benchmarks/population.py

@@ -16,16 +16,36 @@ from torch.nn import functional as F
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
 
-def mlp(sizes: Sequence[int], output_activation: type[nn.Module] | None = None) -> nn.Sequential:
-    """A ReLU multilayer perceptron with layer widths ``sizes`` (input first, output last)."""
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    if output_activation is not None:
-        layers.append(output_activation())
-    return nn.Sequential(*layers)
+ACTIVATIONS = {"relu": torch.relu, "tanh": torch.tanh, None: None}
+
+
+class MLP(nn.Module):
+    """A multilayer perceptron: Linear layers of widths ``sizes`` (input first, output last),
+    ReLU between them, and ``output`` ("tanh", "relu" or None) after the last.
+
+    The forward pass calls the layers' weights directly (no per-layer module call): the same
+    arithmetic as ``nn.Sequential``, with less Python overhead in the inner loop of training.
+    """
+
+    def __init__(self, sizes: Sequence[int], output: str | None = None):
+        super().__init__()
+        if output not in ACTIVATIONS:
+            raise ValueError(f"output must be one of {list(ACTIVATIONS)}, got {output!r}")
+        self.layers = nn.ModuleList(nn.Linear(sizes[i], sizes[i + 1]) for i in range(len(sizes) - 1))
+        self.output = output
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            x = F.linear(x, layer.weight, layer.bias)
+            if i < last:
+                x = torch.relu(x)
+        return x if self.output is None else ACTIVATIONS[self.output](x)
+
+
+def mlp(sizes: Sequence[int], output: str | None = None) -> MLP:
+    """A ReLU MLP with layer widths ``sizes``; ``output`` is the final activation."""
+    return MLP(sizes, output)
 
 
 class DeterministicActor(nn.Module):
@@ -33,7 +53,7 @@ class DeterministicActor(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)):
         super().__init__()
-        self.net = mlp([obs_dim, *hidden_sizes, act_dim], output_activation=nn.Tanh)
+        self.net = mlp([obs_dim, *hidden_sizes, act_dim], output="tanh")
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
@@ -55,7 +75,7 @@ class GaussianActor(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)):
         super().__init__()
-        self.trunk = mlp([obs_dim, *hidden_sizes], output_activation=nn.ReLU)
+        self.trunk = mlp([obs_dim, *hidden_sizes], output="relu")
         self.mean_head = nn.Linear(hidden_sizes[-1], act_dim)
         self.log_std_head = nn.Linear(hidden_sizes[-1], act_dim)
 
@@ -98,10 +118,16 @@ class TwinQ(nn.Module):
         return self.q_nets[0](torch.cat([obs, action], dim=-1)).squeeze(-1)
 
 
-def polyak_update(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """theta' <- (1 - tau) theta' + tau theta, for every parameter, in place."""
+def polyak_update(target: nn.Module | list, online: nn.Module | list, tau: float) -> None:
+    """theta' <- (1 - tau) theta' + tau theta, for every parameter, in place (one fused kernel).
+
+    ``target`` and ``online`` are modules or lists of their parameters (a list saves walking
+    the module tree at every update).
+    """
+    if isinstance(target, nn.Module):
+        target, online = list(target.parameters()), list(online.parameters())
     with torch.no_grad():
-        torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), tau)
+        torch._foreach_lerp_(target, online, tau)
 
 
 def get_flat_params(module: nn.Module) -> np.ndarray:

@@ -115,6 +115,11 @@ class Recorder:
         self.bar.close()
 
 
+def derive_seeds(seed: int, n: int) -> list[int]:
+    """``n`` independent seeds from one (so that the streams of a run do not repeat each other)."""
+    return [int(s) for s in np.random.SeedSequence(seed).generate_state(n)]
+
+
 def rng_states(loop_rng: np.random.Generator) -> dict:
     return {"torch": torch.get_rng_state(), "numpy": loop_rng.bit_generator.state}
 

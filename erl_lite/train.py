@@ -34,7 +34,7 @@ from .hybrids.cem_rl import CEMRL, CEMConfig, CEMTD3Config, cem_rl_loop
 from .hybrids.erl import ERL, CEMSACConfig, ETD3Config, erl_loop
 from .loops import off_policy_loop, on_policy_loop
 from .rundir import POLICY_FORMAT, RunDirectory, load_trusted, to_json
-from .session import Context, EvalConfig, Recorder
+from .session import Context, EvalConfig, Recorder, derive_seeds
 
 
 @dataclass(frozen=True)
@@ -277,8 +277,9 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
             resume = None
 
         torch.manual_seed(seed)
-        loop_rng = np.random.default_rng(seed)
-        agent = make_agent(algo, agent_config, train_env, seed)
+        loop_seed, agent_seed = derive_seeds(seed, 2)
+        loop_rng = np.random.default_rng(loop_seed)
+        agent = make_agent(algo, agent_config, train_env, agent_seed)
         recorder = Recorder(config, eval_config, eval_env, run_dir, progress)
         if resume is not None:
             recorder.load_state(resume["recorder"])

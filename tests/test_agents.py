@@ -26,7 +26,7 @@ def constant_actor(actor, value: float):
     with torch.no_grad():
         for p in actor.parameters():
             p.zero_()
-        actor.net[-2].bias.fill_(math.atanh(value))
+        actor.net.layers[-1].bias.fill_(math.atanh(value))
 
 
 def batch_of(n, obs_dim=2, act_dim=1, reward=0.5, done=0.0):

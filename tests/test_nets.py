@@ -83,6 +83,6 @@ def test_flat_parameters_round_trip():
     set_flat_params(actor, new)
     assert np.allclose(get_flat_params(actor), new, atol=1e-6)  # float32 storage
     # the first entries are the first layer's weights, row-major
-    assert np.allclose(actor.net[0].weight.detach().numpy().ravel(), new[: 3 * 8], atol=1e-6)
+    assert np.allclose(actor.net.layers[0].weight.detach().numpy().ravel(), new[: 3 * 8], atol=1e-6)
     with pytest.raises(ValueError, match=f"shape \\({n},\\)"):
         set_flat_params(actor, new[:-1])

@@ -69,6 +69,7 @@ class DDPG(CheckpointMixin):
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr)
         self.rng = np.random.default_rng(seed)
         self.num_updates = 0
+        self.actor_params = list(self.actor.parameters())  # walked once
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
@@ -98,7 +99,7 @@ class DDPG(CheckpointMixin):
         # actor ascends Q(s, pi(s))
         actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
         self.actor_optimizer.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=list(self.actor.parameters()))
+        actor_loss.backward(inputs=self.actor_params)
         self.actor_optimizer.step()
 
         polyak_update(self.target_critic, self.critic, cfg.tau)

@@ -32,13 +32,13 @@ class ReinforceConfig:
     ----------
     hidden_sizes : tuple of int, default (64, 64)
         Hidden widths of the policy mean and of the value baseline.
-    actor_lr : float, default 3e-3
+    actor_lr : float, default 1e-2
         Adam learning rate of the policy.
     critic_lr : float, default 1e-3
         Adam learning rate of the value baseline V_phi.
     gamma : float, default 0.99
         Discount of the reward-to-go.
-    batch_size : int, default 4,000
+    batch_size : int, default 2,000
         Environment steps per policy update (whole episodes: the last one may run past it).
     baseline : {"value", "mean", "none"}, default "value"
         b(s_t): a learned V_phi(s_t), the batch mean of G_t, or nothing.
@@ -51,10 +51,10 @@ class ReinforceConfig:
     """
 
     hidden_sizes: tuple[int, ...] = (64, 64)
-    actor_lr: float = 3e-3
+    actor_lr: float = 1e-2
     critic_lr: float = 1e-3
     gamma: float = 0.99
-    batch_size: int = 4_000
+    batch_size: int = 2_000
     baseline: str = "value"
     value_updates: int = 40
     initial_log_std: float = -0.5
@@ -70,7 +70,7 @@ class GaussianPolicy(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes=(64, 64), initial_log_std: float = -0.5):
         super().__init__()
-        self.mean = mlp([obs_dim, *hidden_sizes, act_dim], output_activation=nn.Tanh)
+        self.mean = mlp([obs_dim, *hidden_sizes, act_dim], output="tanh")
         self.log_std = nn.Parameter(torch.full((act_dim,), float(initial_log_std)))
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:

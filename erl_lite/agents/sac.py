@@ -87,6 +87,7 @@ class SAC(CheckpointMixin):
         self.alpha_optimizer = adam([self.log_alpha], config.alpha_lr) if config.autotune_alpha else None
         self.target_entropy = -float(act_dim) if config.target_entropy is None else config.target_entropy
         self.num_updates = 0
+        self.actor_params = list(self.actor.parameters())  # walked once
 
     @property
     def alpha(self) -> float:
@@ -126,7 +127,7 @@ class SAC(CheckpointMixin):
         q_new = self.critic(batch.obs, new_action).min(dim=0).values
         actor_loss = (alpha * log_prob - q_new).mean()
         self.actor_optimizer.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=list(self.actor.parameters()))
+        actor_loss.backward(inputs=self.actor_params)
         self.actor_optimizer.step()
         losses = {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach()}
 

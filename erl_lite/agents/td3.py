@@ -80,6 +80,10 @@ class TD3(CheckpointMixin):
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr)
         self.rng = np.random.default_rng(seed)
         self.num_updates = 0
+        # parameter lists, walked once: phi' and theta' with their online phi and theta
+        self.actor_params = list(self.actor.parameters())
+        self.target_params = [*self.target_critic.parameters(), *self.target_actor.parameters()]
+        self.online_params = [*self.critic.parameters(), *self.actor.parameters()]
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
@@ -125,14 +129,13 @@ class TD3(CheckpointMixin):
         # the critic's weights get no gradient from the actor's loss
         actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
         self.actor_optimizer.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=list(self.actor.parameters()))
+        actor_loss.backward(inputs=self.actor_params)
         self.actor_optimizer.step()
         return actor_loss.detach()
 
     def update_targets(self) -> None:
         """phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta."""
-        polyak_update(self.target_critic, self.critic, self.config.tau)
-        polyak_update(self.target_actor, self.actor, self.config.tau)
+        polyak_update(self.target_params, self.online_params, self.config.tau)
 
     def load_actor(self, flat_params: np.ndarray) -> None:
         """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta, fresh actor optimiser."""

@@ -30,7 +30,7 @@ from ..buffer import ReplayBuffer
 from ..cem import SepCEM
 from ..nets import DeterministicActor, get_flat_params, polyak_update, set_flat_params
 from ..rollout import population_episodes
-from ..session import rng_states, set_rng_states
+from ..session import derive_seeds, rng_states, set_rng_states
 from .common import GenerationLog, act_with, check_fitness
 
 
@@ -123,11 +123,12 @@ class CEMRL:
 
     def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config, seed: int | None = None):
         self.config = config
-        self.td3 = TD3(obs_dim, act_dim, config, seed=seed) if isinstance(config, CEMTD3Config) else None
+        agent_seed, cem_seed = derive_seeds(seed or 0, 2)
+        self.td3 = TD3(obs_dim, act_dim, config, seed=agent_seed) if isinstance(config, CEMTD3Config) else None
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         if self.td3 is not None:
             self.actor.load_state_dict(self.td3.actor.state_dict())  # mu_0 = the TD3 actor's initialisation
-        self.cem = make_cem(get_flat_params(self.actor), config, seed=seed)
+        self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed)
         self.num_updates = 0
 
     @torch.no_grad()

@@ -34,7 +34,7 @@ from ..agents.sac import SAC, SACConfig
 from ..agents.td3 import TD3, TD3Config
 from ..buffer import ReplayBuffer
 from ..nets import GaussianActor, get_flat_params, set_flat_params
-from ..session import check_finite, episode_seed, rng_states, set_rng_states
+from ..session import check_finite, derive_seeds, episode_seed, rng_states, set_rng_states
 from .cem_rl import CEMParams, make_cem
 from .common import GenerationLog, act_with, check_fitness
 
@@ -122,9 +122,11 @@ class ERL:
 
     def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig, seed: int | None = None):
         self.config = config
-        self.agent = SAC(obs_dim, act_dim, config, seed=seed) if isinstance(config, SACConfig) else TD3(obs_dim, act_dim, config, seed=seed)
+        agent_seed, cem_seed = derive_seeds(seed or 0, 2)
+        agent_cls = SAC if isinstance(config, SACConfig) else TD3
+        self.agent = agent_cls(obs_dim, act_dim, config, seed=agent_seed)
         self.actor = copy.deepcopy(self.agent.actor).requires_grad_(False)
-        self.cem = make_cem(get_flat_params(self.actor), config, seed=seed, pop_size=config.pop_size // 2)
+        self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed, pop_size=config.pop_size // 2)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
