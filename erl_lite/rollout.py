@@ -135,46 +135,48 @@ def population_episodes(
     n = len(population)
     if len(envs) < n or len(seeds) < n:
         raise ValueError(f"need {n} envs and seeds for a population of {n}, got {len(envs)} and {len(seeds)}")
-    returns, lengths, finished = np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
+    returns, lengths, finished = [0.0] * n, [0] * n, [False] * n
     budget = np.inf if max_steps is None else max_steps
+    made = 0  # steps made in all
     if not parallel:
         for i in range(n):
             actor = StackedActors(template, population[i : i + 1])  # the same arithmetic as side by side
             obs, _ = envs[i].reset(seed=seeds[i])
             done = False
-            while not done and lengths.sum() < budget:
+            while not done and made < budget:
                 action = actor(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy()
                 next_obs, reward, terminated, truncated, _ = envs[i].step(action)
                 if on_step is not None:
                     on_step(i, obs, action, reward, next_obs, terminated)
-                returns[i] += reward
+                returns[i] += float(reward)
                 lengths[i] += 1
+                made += 1
                 obs, done = next_obs, terminated or truncated
             finished[i] = done
-        return returns, lengths, finished
-
-    stacked = StackedActors(template, population)
-    observations = [envs[i].reset(seed=seeds[i])[0] for i in range(n)]
-    active = list(range(n))
-    running = stacked  # the actors whose episodes are still running
-    while active and lengths.sum() < budget:
-        obs = torch.as_tensor(np.stack([observations[i] for i in active]), dtype=torch.float32)
-        actions = running(obs).numpy()
-        still = []
-        for k, i in enumerate(active):
-            if lengths.sum() >= budget:
-                break
-            next_obs, reward, terminated, truncated, _ = envs[i].step(actions[k])
-            if on_step is not None:
-                on_step(i, observations[i], actions[k], reward, next_obs, terminated)
-            returns[i] += reward
-            lengths[i] += 1
-            observations[i] = next_obs
-            if terminated or truncated:
-                finished[i] = True
-            else:
-                still.append(i)
-        if len(still) != len(active):
-            running = stacked.subset(still)
-        active = still
-    return returns, lengths, finished
+    else:
+        stacked = StackedActors(template, population)
+        observations = [envs[i].reset(seed=seeds[i])[0] for i in range(n)]
+        active = list(range(n))
+        running = stacked  # the actors whose episodes are still running
+        while active and made < budget:
+            obs = torch.as_tensor(np.stack([observations[i] for i in active]), dtype=torch.float32)
+            actions = running(obs).numpy()
+            still = []
+            for k, i in enumerate(active):
+                if made >= budget:
+                    break
+                next_obs, reward, terminated, truncated, _ = envs[i].step(actions[k])
+                if on_step is not None:
+                    on_step(i, observations[i], actions[k], reward, next_obs, terminated)
+                returns[i] += float(reward)
+                lengths[i] += 1
+                made += 1
+                observations[i] = next_obs
+                if terminated or truncated:
+                    finished[i] = True
+                else:
+                    still.append(i)
+            if len(still) != len(active):
+                running = stacked.subset(still)
+            active = still
+    return np.array(returns), np.array(lengths, dtype=np.int64), np.array(finished)
