@@ -36,7 +36,7 @@ class Task:
 TASKS: dict[str, Task] = {
     task.env_id: task
     for task in [
-        Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=1_000),
+        Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=500),
         Task("InvertedPendulum-v5", None, 4, 1, 1000, 30_000, start_steps=1_000),
         Task("InvertedDoublePendulum-v5", None, 9, 1, 1000, 50_000, start_steps=1_000),
         Task("Reacher-v5", None, 10, 2, 50, 50_000, start_steps=1_000),

@@ -46,7 +46,7 @@ def test_defaults_are_those_of_the_specification():
     assert (td3["actor_lr"], td3["start_steps"], td3["exploration_noise"], td3["policy_noise"], td3["noise_clip"], td3["policy_delay"]) == (3e-4, 25_000, 0.1, 0.2, 0.5, 2)
     assert td3["eval_every"] == 5000 and td3["eval_episodes"] == 1
     # a small task of the book's table brings its own short warm-up
-    assert erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config["start_steps"] == 1_000
+    assert erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config["start_steps"] == 500
 
 
 @pytest.mark.parametrize("algo", ["reinforce", "ddpg", "td3", "sac"])
