@@ -81,3 +81,18 @@ def test_help_lists_the_hyperparameters():
     assert result.returncode == 0
     for flag in ("--eval-every", "--start-steps", "--batch-size", "--policy-delay", "--autotune-alpha", "--hidden-sizes"):
         assert flag in result.stdout
+
+
+def test_cli_runs_a_hybrid_and_writes_its_generations(tmp_path):
+    out = tmp_path / "cem"
+    result = run_cli("run", "cem-td3", "Pendulum-v1", "--steps", "1200", "--out", str(out), "--pop-size", "4",
+                     "--hidden-sizes", "16", "--eval-episodes", "1", "--start-steps", "400", "--batch-size", "32", "--no-progress")
+    assert result.returncode == 0, result.stderr
+    # 4 actors x 200-step episodes: generation 1 is pure CEM (800 steps), generation 2 trains two
+    # actors and is cut by the budget after 400 steps
+    generations = pd.read_csv(out / "generations.csv")
+    assert generations["generation"].tolist() == [1] * 4 + [2] * 4
+    assert generations["origin"].tolist() == ["cem"] * 4 + ["trained", "trained", "cem", "cem"]
+    assert pd.read_csv(out / "curve.csv")["steps"].tolist() == [0, 800, 1200]
+    bad = run_cli("run", "cem-td3", "Pendulum-v1", "--steps", "100", "--out", str(tmp_path / "x"), "--eval-every", "10")
+    assert bad.returncode == 2 and "unknown hyperparameter 'eval_every' for cem-td3" in bad.stderr

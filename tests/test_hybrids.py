@@ -112,7 +112,12 @@ def test_resume_at_a_generation_boundary_continues_exactly(tmp_path, algo):
     resumed = erl.train(algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs)
     cols = ["steps", "return_mean", "return_std"]
     pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
-    pd.testing.assert_frame_equal(resumed.generations.drop(columns=[]), full.generations)
+    pd.testing.assert_frame_equal(resumed.generations, full.generations)
+    # a finished run is read back from its directory, the per-generation record included
+    again = erl.train(algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs)
+    pd.testing.assert_frame_equal(again.generations, full.generations, check_dtype=False)
+    obs = np.array([0.2], dtype=np.float32)
+    assert np.allclose(again.policy(obs), full.policy(obs))
 
 
 def test_parallel_and_sequential_population_evaluation_take_the_same_actions():

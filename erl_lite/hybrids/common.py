@@ -23,6 +23,15 @@ class GenerationLog:
     environment and gradient steps and training rounds it received, whether the refit
     selected it as an elite, and the CEM's mean variance after the refit.
 
+    Columns: generation; steps (the run's environment steps when the generation ended);
+    individual; origin ("cem" or "trained"); fitness (the return of its one-episode
+    evaluation); parent_fitness (a trained actor's f^CEM, else NaN); env_steps (environment
+    steps spent on it: its evaluation episode, or all its training rounds); gradient_steps
+    (CEM-TD3: the actor's gradient steps; eTD3 / CEM-SAC: the agent's updates while it
+    trained, each one critic step plus SAC's actor step or TD3's delayed one); rounds
+    (training rounds, eTD3 / CEM-SAC); elite (kept by the refit); cem_var (mean of the
+    CEM's variance after the refit).
+
     Written to ``generations.csv`` in the run directory as each generation ends.
     """
 
