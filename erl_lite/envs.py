@@ -20,8 +20,9 @@ EnvSpec = str | Callable[[], gym.Env]
 class Task:
     """A task of the book: its Gymnasium id, sizes, and a budget that shows learning on a laptop.
 
-    ``start_steps`` is the random warm-up that suits the task's small budget; the
-    large MuJoCo robots keep the algorithms' paper defaults (``None``).
+    ``start_steps`` is the random warm-up that suits the task's small budget, and
+    ``learning_rate`` the actor and critic learning rate of the off-policy agents there
+    (``None``: the algorithm's own); the large MuJoCo robots keep the paper defaults.
     """
 
     env_id: str
@@ -31,12 +32,14 @@ class Task:
     episode_length: int
     small_budget: int
     start_steps: int | None = None
+    learning_rate: float | None = None
 
 
 TASKS: dict[str, Task] = {
     task.env_id: task
     for task in [
-        Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=500),
+        # 15,000 steps is 1.5% of the paper's budget: a short warm-up and CEM-RL's learning rate
+        Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=500, learning_rate=1e-3),
         Task("InvertedPendulum-v5", None, 4, 1, 1000, 30_000, start_steps=1_000),
         Task("InvertedDoublePendulum-v5", None, 9, 1, 1000, 50_000, start_steps=1_000),
         Task("Reacher-v5", None, 10, 2, 50, 50_000, start_steps=1_000),

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from .agents.base import OffPolicyConfig
 from .agents.ddpg import DDPG, DDPGConfig
 from .agents.reinforce import Reinforce, ReinforceConfig
 from .agents.sac import SAC, SACConfig
@@ -189,11 +190,15 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         if isinstance(value, (int, float)) and not isinstance(value, bool) and name not in SIGNED:
             if not math.isfinite(value) or value < 0 or (value == 0 and name not in ZERO_ALLOWED):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+    # the small tasks of the book bring their own warm-up and learning rate (erl_lite.TASKS)
+    task = TASKS.get(env) if isinstance(env, str) else None
     if "start_steps" in agent_fields and agent_kwargs.get("start_steps") is None:
-        task = TASKS.get(env) if isinstance(env, str) else None
         agent_kwargs["start_steps"] = (
             task.start_steps if task is not None and task.start_steps is not None else spec.config.paper_start_steps
         )
+    if task is not None and task.learning_rate is not None and issubclass(spec.config, OffPolicyConfig):
+        for name in ("actor_lr", "critic_lr"):
+            agent_kwargs.setdefault(name, task.learning_rate)
     try:
         agent_config = spec.config(**agent_kwargs)
     except ValueError as err:

@@ -46,7 +46,11 @@ def test_defaults_are_those_of_the_specification():
     assert (td3["actor_lr"], td3["start_steps"], td3["exploration_noise"], td3["policy_noise"], td3["noise_clip"], td3["policy_delay"]) == (3e-4, 25_000, 0.1, 0.2, 0.5, 2)
     assert td3["eval_every"] == 5000 and td3["eval_episodes"] == 1
     # a small task of the book's table brings its own short warm-up
-    assert erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config["start_steps"] == 500
+    pendulum = erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config
+    assert (pendulum["start_steps"], pendulum["actor_lr"], pendulum["critic_lr"]) == (500, 1e-3, 1e-3)
+    mine = erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1, actor_lr=5e-4).config
+    assert (mine["actor_lr"], mine["critic_lr"]) == (5e-4, 1e-3)  # what the caller sets wins
+    assert erl.train("reinforce", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config["actor_lr"] == 1e-2
 
 
 @pytest.mark.parametrize("algo", ["reinforce", "ddpg", "td3", "sac"])
