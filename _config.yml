@@ -1,0 +1,40 @@
+# Jupyter Book 1.x configuration. Build: jupyter-book build .
+title: Evolutionary Reinforcement Learning for Continuous Control
+author: The erl_lite authors, after the thesis of Nguyen Trung Hieu and Tran Dinh Khang
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: [_build, runs, "**.ipynb_checkpoints", README.md, tests, benchmarks, .pytest_cache, .ruff_cache, "*.egg-info"]
+
+execute:
+  execute_notebooks: force     # every build runs every chapter (at the scale ERL_LITE_SCALE says)
+  timeout: 1800
+  allow_errors: false
+  exclude_patterns: []
+
+parse:
+  myst_enable_extensions: [amsmath, dollarmath, colon_fence, deflist, substitution]
+
+bibtex_bibfiles:
+  - book/references.bib
+
+sphinx:
+  config:
+    bibtex_reference_style: author_year
+    html_show_copyright: false
+    suppress_warnings: ["mystnb.unknown_mime_type"]
+    nb_execution_show_tb: true
+
+html:
+  use_repository_button: false   # turned on once the repository has a public address
+  use_issues_button: false
+  home_page_in_navbar: true
+
+# Launch buttons (Binder, Colab, live code) need the repository's public address, which the
+# project does not have yet. Once it does, set repository.url and uncomment launch_buttons.
+repository:
+  path_to_book: .
+  branch: main
+# launch_buttons:
+#   notebook_interface: jupyterlab
+#   binderhub_url: https://mybinder.org
+#   colab_url: https://colab.research.google.com

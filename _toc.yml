@@ -1,0 +1,13 @@
+# Table of contents. The chapters of part II (the evolutionary half) are added as they land.
+format: jb-book
+root: book/preface
+parts:
+  - caption: Getting started
+    chapters:
+      - file: book/running
+  - caption: "Part I: Reinforcement learning for continuous control"
+    chapters:
+      - file: book/01_continuous_control
+  - caption: Back matter
+    chapters:
+      - file: book/references
