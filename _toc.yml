@@ -8,6 +8,7 @@ parts:
   - caption: "Part I: Reinforcement learning for continuous control"
     chapters:
       - file: book/01_continuous_control
+      - file: book/02_policy_gradient
   - caption: Back matter
     chapters:
       - file: book/references

@@ -86,3 +86,15 @@ def test_flat_parameters_round_trip():
     assert np.allclose(actor.net.layers[0].weight.detach().numpy().ravel(), new[: 3 * 8], atol=1e-6)
     with pytest.raises(ValueError, match=f"shape \\({n},\\)"):
         set_flat_params(actor, new[:-1])
+
+
+def test_curves_over_seeds_aligns_steps_and_averages():
+    import pandas as pd
+
+    from erl_lite import curves_over_seeds
+
+    a = pd.DataFrame({"steps": [0, 10, 20], "return_mean": [1.0, 2.0, 3.0]})
+    b = pd.DataFrame({"steps": [0, 10], "return_mean": [3.0, 4.0]})
+    summary = curves_over_seeds([a, b])
+    assert summary["steps"].tolist() == [0, 10]
+    assert summary["mean"].tolist() == [2.0, 3.0] and summary["std"].tolist() == [1.0, 1.0]
