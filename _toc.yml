@@ -9,6 +9,7 @@ parts:
     chapters:
       - file: book/01_continuous_control
       - file: book/02_policy_gradient
+      - file: book/03_deterministic_policy_gradient
   - caption: Back matter
     chapters:
       - file: book/references
