@@ -10,6 +10,7 @@ parts:
       - file: book/01_continuous_control
       - file: book/02_policy_gradient
       - file: book/03_deterministic_policy_gradient
+      - file: book/04_td3
   - caption: Back matter
     chapters:
       - file: book/references
