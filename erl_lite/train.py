@@ -1,4 +1,6 @@
-"""train(algo, env, steps=..., seed=...) -> Run: budget, evaluation schedule, progress, checkpoints.
+"""train(algo, env, steps=..., seed=...) -> Run: the algorithm table, the configuration, and the
+entry point that ties an agent, its loop (``loops.py``, ``hybrids/``), the shared evaluation and
+checkpointing (``session.py``) and the run directory (``rundir.py``) together.
 
 Every environment step of training counts against ``steps``, the random warm-up included.
 Evaluations (``eval_episodes`` deterministic episodes every ``eval_every`` steps, on a
@@ -301,6 +303,7 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         return Run(recorder.curve(), policy, config, agent, run_dir.path if run_dir else None, generations)
     finally:
         eval_env.close()
+        train_env.close()  # the returned policy keeps only the action space
 
 
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
