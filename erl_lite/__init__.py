@@ -4,6 +4,8 @@
     run = erl.train("td3", "Pendulum-v1", steps=15_000, seed=0)
     run.curve            # steps, return_mean, return_std, wall_time
     erl.evaluate(run.policy, "Pendulum-v1", episodes=10, seed=100)
+    erl.sweep("td3,sac", "Hopper-v5", seeds="0-9", steps=1_000_000, out="runs/hopper", jobs=4)
+    print(erl.compare("runs/hopper").to_markdown())
 """
 
 from __future__ import annotations
@@ -20,8 +22,10 @@ from .envs import TASKS, Task, make_env
 from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
 from .plots import curves_over_seeds, plot_learning_curves
 from .rollout import evaluate, run_episode
-from .rundir import CheckpointError
+from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
+from .stats import Comparison, compare, load_results
+from .sweep import Outcome, parse_seeds, sweep
 from .train import ALGORITHMS, Policy, Run, train, valid_overrides
 
 SCALES = ("smoke", "book", "paper")
@@ -36,7 +40,7 @@ def scale() -> str:
 
 
 __all__ = [
-    "ALGORITHMS", "Batch", "CheckpointError", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
+    "ALGORITHMS", "Batch", "CheckpointError", "Comparison", "Outcome", "RunLockedError", "compare", "load_results", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
     "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
     "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
     "make_env", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",

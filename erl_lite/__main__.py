@@ -1,9 +1,13 @@
-"""The command line: ``python -m erl_lite run ALGO ENV --steps N --seed S --out DIR [--flags]``.
+"""The command line.
+
+    python -m erl_lite run ALGO ENV --steps N --seed S --out DIR [--flags]
+    python -m erl_lite run ALGO[,ALGO...] ENV[,ENV...] --steps N --seeds 0-9 --out DIR [--jobs K] [--backend local|ray]
+    python -m erl_lite compare DIR [--budget N] [--reference ALGO] [--markdown] [--figure FILE]
 
 Every hyperparameter of ``erl.train`` is a flag: ``batch_size`` is ``--batch-size``,
 ``hidden_sizes`` is ``--hidden-sizes 256 256``, a boolean is ``--autotune-alpha`` /
-``--no-autotune-alpha``. Re-running the same command resumes an interrupted run and does
-nothing for a finished one.
+``--no-autotune-alpha``. Re-running the same command resumes an interrupted run (or sweep)
+and does nothing for a finished one.
 """
 
 from __future__ import annotations
@@ -12,8 +16,10 @@ import argparse
 import sys
 import typing
 
-from .rundir import CheckpointError
+from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
+from .stats import compare
+from .sweep import BACKENDS, sweep
 from .train import ALGORITHMS, config_fields, train
 
 
@@ -41,29 +47,62 @@ def add_flag(group: argparse._ArgumentGroup, name: str, annotation: typing.Any) 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m erl_lite", description="Train and evaluate the book's agents.")
     commands = parser.add_subparsers(dest="command", required=True)
-    run = commands.add_parser("run", help="train one algorithm on one env, writing a run directory")
-    run.add_argument("algo", help=f"one of: {', '.join(ALGORITHMS)}")
-    run.add_argument("env", help="a Gymnasium id, e.g. Pendulum-v1 or Hopper-v5")
+    run = commands.add_parser("run", help="train algorithms on envs over seeds, writing run directories")
+    run.add_argument("algo", help=f"one of: {', '.join(ALGORITHMS)}; several separated by commas make a sweep")
+    run.add_argument("env", help="a Gymnasium id, e.g. Pendulum-v1 or Hopper-v5; several separated by commas make a sweep")
     run.add_argument("--steps", type=int, required=True, help="environment-step budget (the warm-up counts)")
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--out", default=None, help="run directory (default: runs/ALGO-ENV-seedS)")
+    seeds = run.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=None, help="one run's seed (default 0)")
+    seeds.add_argument("--seeds", default=None, help="a sweep's seeds: 0-9, 0,3,5 or 0-2,7")
+    run.add_argument("--out", default=None, help="run directory (default runs/ALGO-ENV-seedS); for a sweep, the directory of its runs (default runs)")
+    run.add_argument("--jobs", type=int, default=1, help="sweep: runs at a time on this machine (one torch thread each)")
+    run.add_argument("--backend", choices=BACKENDS, default="local", help="sweep: local processes or Ray tasks")
+    run.add_argument("--address", default=None, help="sweep with --backend ray: the cluster (e.g. auto); default: a local Ray")
+    run.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events into each run directory")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     group = run.add_argument_group("hyperparameters (defaults: ALGORITHMS.md; see each agent's docstring)")
     for name, annotation in hyperparameter_flags().items():
         add_flag(group, name, annotation)
+    compare = commands.add_parser("compare", help="final performance, t-tests and IQM of the runs under a directory")
+    compare.add_argument("dir", help="a directory of run directories (a sweep's --out)")
+    compare.add_argument("--budget", type=int, default=None, help="compare at this many steps (default: the smallest budget of the runs)")
+    compare.add_argument("--reference", default=None, help="the method the others are tested against (default: the first in the table)")
+    compare.add_argument("--markdown", action="store_true", help="print Markdown tables instead of plain text")
+    compare.add_argument("--figure", default=None, help="also save the learning curves, one panel per task (e.g. curves.png)")
     return parser
+
+
+def main_compare(args: argparse.Namespace) -> int:
+    comparison = compare(args.dir, budget=args.budget, reference=args.reference)
+    print(comparison.to_markdown() if args.markdown else comparison.to_string())
+    if args.figure:
+        comparison.figure().savefig(args.figure, dpi=150, bbox_inches="tight")
+        print(f"learning curves: {args.figure}")
+    return 0
+
+
+def main_sweep(args: argparse.Namespace, overrides: dict) -> int:
+    outcomes = sweep(args.algo, args.env, args.seeds if args.seeds is not None else str(args.seed or 0), args.steps, args.out or "runs",
+                     jobs=args.jobs, backend=args.backend, address=args.address, tensorboard=args.tensorboard, **overrides)
+    return 1 if any(o.status == "failed" for o in outcomes) else 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    overrides = {name: getattr(args, name) for name in hyperparameter_flags() if getattr(args, name) is not None}
-    out = args.out or f"runs/{args.algo}-{args.env}-seed{args.seed}"
     try:
-        run = train(args.algo, args.env, steps=args.steps, seed=args.seed, out=out, progress=not args.no_progress, **overrides)
+        if args.command == "compare":
+            return main_compare(args)
+        overrides = {name: getattr(args, name) for name in hyperparameter_flags() if getattr(args, name) is not None}
+        if args.seeds is not None or "," in args.algo or "," in args.env:
+            return main_sweep(args, overrides)
+        args.seed = args.seed or 0
+        out = args.out or f"runs/{args.algo}-{args.env}-seed{args.seed}"
+        run = train(args.algo, args.env, steps=args.steps, seed=args.seed, out=out, progress=not args.no_progress,
+                    tensorboard=args.tensorboard, **overrides)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (NonFiniteLossError, CheckpointError) as err:
+    except (NonFiniteLossError, CheckpointError, RunLockedError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
     print(f"{args.algo} on {args.env}, seed {args.seed}: run directory {run.out}")

@@ -7,6 +7,7 @@ original bounds are kept so that a trained policy can act in the env's own actio
 from __future__ import annotations
 
 import difflib
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -54,7 +55,18 @@ TASKS: dict[str, Task] = {
 
 
 def check_env_id(env_id: str) -> None:
-    """Raise a ValueError naming the valid choices if ``env_id`` is not a registered Gymnasium id."""
+    """Raise a ValueError naming the valid choices if ``env_id`` is not a registered Gymnasium id.
+
+    ``"package.module:EnvId"`` imports ``package.module`` first (Gymnasium's own syntax), so a
+    reader's robot registered in their package can be named on the command line and in sweeps.
+    """
+    if ":" in env_id:
+        module, _, name = env_id.partition(":")
+        try:
+            importlib.import_module(module)
+        except ImportError as err:
+            raise ValueError(f"environment id {env_id!r}: cannot import module {module!r} ({err})") from None
+        env_id = name
     if env_id in gym.envs.registry:
         return
     close = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3, cutoff=0.6)

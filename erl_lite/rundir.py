@@ -9,6 +9,7 @@ directory that holds another run's config is refused, and checkpoints load with
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import os
 from pathlib import Path
@@ -23,6 +24,10 @@ CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
 
 class CheckpointError(RuntimeError):
     """A checkpoint that cannot be read, or that belongs to another run."""
+
+
+class RunLockedError(RuntimeError):
+    """Another process is training into the same run directory."""
 
 
 def to_json(config: dict) -> dict:
@@ -40,6 +45,8 @@ class RunDirectory:
         self.checkpoint_path = self.path / "checkpoint.pt"
         self.policy_path = self.path / "policy.pt"
         self.done_path = self.path / "done"
+        self.lock_path = self.path / "lock"
+        self._lock_file = None
 
     # -- state of the directory ---------------------------------------------------------
     def is_done(self) -> bool:
@@ -53,7 +60,7 @@ class RunDirectory:
         if self.path.exists() and not self.path.is_dir():
             raise ValueError(f"--out {self.path} exists and is not a directory")
         if not self.config_path.exists():
-            if self.path.exists() and any(self.path.iterdir()):
+            if self.path.exists() and any(p.name != "lock" for p in self.path.iterdir()):
                 raise ValueError(
                     f"{self.path} is not empty and holds no config.json: it is not a run directory; "
                     "choose another output directory"
@@ -71,6 +78,29 @@ class RunDirectory:
                 f"{self.path} holds another run ({'; '.join(diff)}); a run directory is never "
                 "overwritten: choose another output directory, or delete this one"
             )
+
+    def lock(self) -> None:
+        """Hold the directory for this process (released when it ends, even by SIGKILL)."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        handle = open(self.lock_path, "a+")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            owner = handle.read().strip() or "unknown"
+            handle.close()
+            raise RunLockedError(f"{self.path} is being trained by another process (pid {owner}); wait for it, or stop it first") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(str(os.getpid()))
+        handle.flush()
+        self._lock_file = handle
+
+    def unlock(self) -> None:
+        if self._lock_file is not None:
+            fcntl.flock(self._lock_file, fcntl.LOCK_UN)
+            self._lock_file.close()
+            self._lock_file = None
 
     def create(self, config: dict) -> None:
         self.path.mkdir(parents=True, exist_ok=True)

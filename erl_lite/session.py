@@ -17,6 +17,8 @@ from tqdm.auto import tqdm
 from .rollout import evaluate_episodes
 from .rundir import CURVE_COLUMNS, RunDirectory
 
+LOSS_LOG_EVERY = 1_000  # environment steps between two TensorBoard loss records
+
 
 @dataclass
 class EvalConfig:
@@ -59,6 +61,8 @@ class Recorder:
         self._started = time.perf_counter()
         self.checkpoint_pending = False
         self.eval_seed = 2**20 + 1000 * config["seed"]  # the same start states at every evaluation
+        self.writer = None  # a TensorBoard SummaryWriter, when asked for
+        self._last_loss_log: dict[str, int] = {}
         self.bar = tqdm(total=config["steps"], unit="step", disable=not progress, dynamic_ncols=True, desc=f"{config['algo']} {config['env']}")
 
     @property
@@ -78,7 +82,29 @@ class Recorder:
             self.run_dir.append_curve_row(row)
         self.checkpoint_pending = True
         self.bar.set_postfix_str(f"eval {row['return_mean']:.1f} ± {row['return_std']:.1f}")
+        if self.writer is not None:
+            self.writer.add_scalar("eval/return_mean", row["return_mean"], step)
+            self.writer.add_scalar("eval/return_std", row["return_std"], step)
+            self.writer.add_scalar("time/steps_per_second", step / max(row["wall_time"], 1e-9), step)
+            self.writer.flush()
         return row
+
+    def open_tensorboard(self, log_dir, step: int) -> None:
+        """Write TensorBoard events to ``log_dir``; events after ``step`` (a resumed run) are purged."""
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            raise ValueError("tensorboard=True needs the tensorboard package: pip install tensorboard==2.21.0") from None
+        self.writer = SummaryWriter(str(log_dir), purge_step=step if step > 0 else None)
+
+    def log_losses(self, losses: dict[str, torch.Tensor], step: int) -> None:
+        """Losses to TensorBoard, at most once every LOSS_LOG_EVERY environment steps."""
+        if self.writer is None:
+            return
+        for name, value in losses.items():  # each loss on its own clock (TD3's actor learns every other update)
+            if step - self._last_loss_log.get(name, -LOSS_LOG_EVERY) >= LOSS_LOG_EVERY:
+                self._last_loss_log[name] = step
+                self.writer.add_scalar(f"loss/{name}", float(value), step)
 
     def maybe_evaluate(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> None:
         """Evaluate if ``step`` has reached the next scheduled evaluation."""
@@ -113,6 +139,8 @@ class Recorder:
 
     def close(self) -> None:
         self.bar.close()
+        if self.writer is not None:
+            self.writer.close()
 
 
 def derive_seeds(seed: int, n: int) -> list[int]:
@@ -130,6 +158,8 @@ def set_rng_states(state: dict, loop_rng: np.random.Generator) -> None:
 
 
 def check_finite(losses: dict[str, torch.Tensor], step: int, recorder: Recorder) -> None:
+    """Stop the run with NonFiniteLossError if a loss is NaN or infinite (and log the losses)."""
+    recorder.log_losses(losses, step)
     for name, value in losses.items():
         if not torch.isfinite(value):
             where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""

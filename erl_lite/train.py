@@ -231,7 +231,8 @@ def make_agent(algo: str, agent_config, env: gym.Env, seed: int):
     return ALGORITHMS[algo].agent(obs_dim, act_dim, agent_config, seed=seed)
 
 
-def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | None = None, progress: bool = True, **overrides) -> Run:
+def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | None = None, progress: bool = True,
+          tensorboard: bool = False, **overrides) -> Run:
     """Train ``algo`` on ``env`` for a budget of ``steps`` environment steps.
 
     Parameters
@@ -250,6 +251,9 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         run resumes from its last checkpoint; a finished run is loaded, not retrained.
     progress : bool
         Show a tqdm progress bar (steps/s and the last evaluation).
+    tensorboard : bool
+        Also write TensorBoard events to ``out/tensorboard`` (evaluation returns, losses every
+        1,000 steps, steps per second): ``tensorboard --logdir runs``. Needs ``out``.
     **overrides
         Hyperparameters (see ``valid_overrides(algo)`` and each agent's config docstring),
         e.g. ``batch_size=128, eval_every=1000``.
@@ -268,14 +272,19 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         If a loss becomes NaN or infinite (the last good checkpoint is kept).
     CheckpointError
         For a corrupt or foreign checkpoint in ``out``.
+    RunLockedError
+        If another process is training into ``out``.
     """
     agent_config, eval_config, config = build_configs(algo, env, steps, seed, overrides)
+    if tensorboard and out is None:
+        raise ValueError("tensorboard=True writes its events into the run directory: give out as well")
     train_env = make_env(env)
     eval_env = make_env(env)
     run_dir = RunDirectory(out) if out is not None else None
     try:
         if run_dir is not None:
             run_dir.check_config(config)
+            run_dir.lock()
             if run_dir.is_done() and run_dir.policy_path.exists():
                 return load_run(run_dir, config, train_env)
             resume = run_dir.load_checkpoint(algo) if run_dir.has_checkpoint() else None
@@ -291,6 +300,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         if resume is not None:
             recorder.load_state(resume["recorder"])
             recorder.progress(resume["step"])
+        if tensorboard:
+            recorder.open_tensorboard(run_dir.path / "tensorboard", resume["step"] if resume is not None else 0)
         try:
             context = Context(train_env, lambda: make_env(env), agent_config, recorder, steps, loop_rng, resume)
             generations = ALGORITHMS[algo].loop(agent, context)
@@ -304,6 +315,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     finally:
         eval_env.close()
         train_env.close()  # the returned policy keeps only the action space
+        if run_dir is not None:
+            run_dir.unlock()
 
 
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:

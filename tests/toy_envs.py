@@ -82,3 +82,9 @@ def scripted_factory(script, length=5):
 
     make.made = made
     return make
+
+
+# Registered ids, so that sweeps (whose workers build their envs from an id) can name them:
+# "toy_envs:ErlTest/Point-v0" imports this module in the worker, then makes the env.
+gym.register("ErlTest/Point-v0", entry_point=PointEnv)
+gym.register("ErlTest/NanPoint-v0", entry_point=PointEnv, kwargs={"nan_reward_at": 150})
