@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import os
 
+if "DISPLAY" not in os.environ:  # no screen: MuJoCo renders off-screen through EGL (before mujoco is imported)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
 from .agents.ddpg import DDPG, DDPGConfig
 from .agents.reinforce import Reinforce, ReinforceConfig
 from .agents.sac import SAC, SACConfig
@@ -26,7 +29,8 @@ from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
 from .stats import Comparison, compare, load_results
 from .sweep import Outcome, parse_seeds, sweep
-from .train import ALGORITHMS, Policy, Run, train, valid_overrides
+from .train import ALGORITHMS, Policy, Run, load, train, valid_overrides
+from .video import render_episode, save_video
 
 SCALES = ("smoke", "book", "paper")
 
@@ -40,7 +44,7 @@ def scale() -> str:
 
 
 __all__ = [
-    "ALGORITHMS", "Batch", "CheckpointError", "Comparison", "Outcome", "RunLockedError", "compare", "load_results", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
+    "ALGORITHMS", "Batch", "CheckpointError", "Comparison", "Outcome", "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
     "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
     "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
     "make_env", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",

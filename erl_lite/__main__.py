@@ -2,7 +2,8 @@
 
     python -m erl_lite run ALGO ENV --steps N --seed S --out DIR [--flags]
     python -m erl_lite run ALGO[,ALGO...] ENV[,ENV...] --steps N --seeds 0-9 --out DIR [--jobs K] [--backend local|ray]
-    python -m erl_lite compare DIR [--budget N] [--reference ALGO] [--markdown] [--figure FILE]
+    python -m erl_lite compare DIR [DIR...] [--budget N] [--reference ALGO] [--markdown] [--figure FILE]
+    python -m erl_lite video RUN_DIR --out hopper.mp4
 
 Every hyperparameter of ``erl.train`` is a flag: ``batch_size`` is ``--batch-size``,
 ``hidden_sizes`` is ``--hidden-sizes 256 256``, a boolean is ``--autotune-alpha`` /
@@ -20,7 +21,8 @@ from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
 from .stats import compare
 from .sweep import BACKENDS, sweep
-from .train import ALGORITHMS, config_fields, train
+from .train import ALGORITHMS, config_fields, load, train
+from .video import render_episode, save_video
 
 
 def hyperparameter_flags() -> dict[str, typing.Any]:
@@ -53,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--steps", type=int, required=True, help="environment-step budget (the warm-up counts)")
     seeds = run.add_mutually_exclusive_group()
     seeds.add_argument("--seed", type=int, default=None, help="one run's seed (default 0)")
-    seeds.add_argument("--seeds", default=None, help="a sweep's seeds: 0-9, 0,3,5 or 0-2,7")
+    seeds.add_argument("--seeds", nargs="+", default=None, help="a sweep's seeds: 0-9, 0,3,5, 0-2,7 or 0 1 2")
     run.add_argument("--out", default=None, help="run directory (default runs/ALGO-ENV-seedS); for a sweep, the directory of its runs (default runs)")
     run.add_argument("--jobs", type=int, default=1, help="sweep: runs at a time on this machine (one torch thread each)")
     run.add_argument("--backend", choices=BACKENDS, default="local", help="sweep: local processes or Ray tasks")
@@ -63,17 +65,32 @@ def build_parser() -> argparse.ArgumentParser:
     group = run.add_argument_group("hyperparameters (defaults: ALGORITHMS.md; see each agent's docstring)")
     for name, annotation in hyperparameter_flags().items():
         add_flag(group, name, annotation)
-    compare = commands.add_parser("compare", help="final performance, t-tests and IQM of the runs under a directory")
-    compare.add_argument("dir", help="a directory of run directories (a sweep's --out)")
+    compare = commands.add_parser("compare", help="final performance, t-tests and IQM of the runs under directories")
+    compare.add_argument("dirs", nargs="+", metavar="DIR", help="directories of run directories (a sweep's --out), or run directories")
     compare.add_argument("--budget", type=int, default=None, help="compare at this many steps (default: the smallest budget of the runs)")
     compare.add_argument("--reference", default=None, help="the method the others are tested against (default: the first in the table)")
     compare.add_argument("--markdown", action="store_true", help="print Markdown tables instead of plain text")
     compare.add_argument("--figure", default=None, help="also save the learning curves, one panel per task (e.g. curves.png)")
+    video = commands.add_parser("video", help="render an episode of a finished run's final policy to an mp4 or gif")
+    video.add_argument("run_dir", help="a finished run directory")
+    video.add_argument("--out", required=True, help="the video file (.mp4 or .gif)")
+    video.add_argument("--seed", type=int, default=0, help="the episode's start state")
+    video.add_argument("--max-steps", type=int, default=1000)
+    video.add_argument("--frame-every", type=int, default=2, help="keep every k-th frame")
+    video.add_argument("--fps", type=int, default=30)
     return parser
 
 
+def main_video(args: argparse.Namespace) -> int:
+    run = load(args.run_dir)
+    frames, episode_return = render_episode(run.policy, run.config["env"], seed=args.seed, max_steps=args.max_steps, frame_every=args.frame_every)
+    save_video(frames, args.out, fps=args.fps)
+    print(f"{run.config['algo']} on {run.config['env']}: one episode, return {episode_return:.1f}, {len(frames)} frames -> {args.out}")
+    return 0
+
+
 def main_compare(args: argparse.Namespace) -> int:
-    comparison = compare(args.dir, budget=args.budget, reference=args.reference)
+    comparison = compare(args.dirs, budget=args.budget, reference=args.reference)
     print(comparison.to_markdown() if args.markdown else comparison.to_string())
     if args.figure:
         comparison.figure().savefig(args.figure, dpi=150, bbox_inches="tight")
@@ -82,7 +99,7 @@ def main_compare(args: argparse.Namespace) -> int:
 
 
 def main_sweep(args: argparse.Namespace, overrides: dict) -> int:
-    outcomes = sweep(args.algo, args.env, args.seeds if args.seeds is not None else str(args.seed or 0), args.steps, args.out or "runs",
+    outcomes = sweep(args.algo, args.env, ",".join(args.seeds) if args.seeds is not None else str(args.seed or 0), args.steps, args.out or "runs",
                      jobs=args.jobs, backend=args.backend, address=args.address, tensorboard=args.tensorboard, **overrides)
     return 1 if any(o.status == "failed" for o in outcomes) else 0
 
@@ -92,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "compare":
             return main_compare(args)
+        if args.command == "video":
+            return main_video(args)
         overrides = {name: getattr(args, name) for name in hyperparameter_flags() if getattr(args, name) is not None}
         if args.seeds is not None or "," in args.algo or "," in args.env:
             return main_sweep(args, overrides)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,17 +33,19 @@ from .train import ALGORITHMS
 ALPHA = 0.05  # the significance level of the marks in the tables
 
 
-def load_results(path: str | Path) -> pd.DataFrame:
-    """Every run directory under ``path`` (at any depth), one row per evaluation.
+def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
+    """Every run directory under ``paths`` (at any depth), one row per evaluation.
 
     Columns: algo, env, seed, budget (the run's ``steps``), finished, steps, return_mean, run
-    (the directory). Directories without a curve yet are skipped.
+    (the directory). Directories without a curve yet are skipped; a run found twice counts once.
     """
-    root = Path(path)
-    if not root.is_dir():
-        raise ValueError(f"{root} is not a directory of runs (give a sweep's --out directory)")
+    roots = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+    for root in roots:
+        if not root.is_dir():
+            raise ValueError(f"{root} is not a directory of runs (give a sweep's --out directory)")
     frames = []
-    for config_path in sorted(root.rglob("config.json")):
+    config_paths = sorted({p.resolve() for root in roots for p in root.rglob("config.json")})
+    for config_path in config_paths:
         run_dir = config_path.parent
         curve_path = run_dir / "curve.csv"
         if not curve_path.exists():
@@ -55,7 +58,7 @@ def load_results(path: str | Path) -> pd.DataFrame:
             algo=config["algo"], env=config["env"], seed=int(config["seed"]), budget=int(config["steps"]),
             finished=(run_dir / "done").exists(), run=str(run_dir)))
     if not frames:
-        raise ValueError(f"no run directory with a curve under {root}")
+        raise ValueError(f"no run directory with a curve under {', '.join(map(str, roots))}")
     columns = ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "run"]
     return pd.concat(frames, ignore_index=True)[columns]
 
@@ -187,13 +190,13 @@ def ordered_methods(algos) -> list[str]:
     return [a for a in ALGORITHMS if a in present] + [a for a in present if a not in ALGORITHMS]
 
 
-def compare(path: str | Path | pd.DataFrame, budget: int | None = None, reference: str | None = None) -> Comparison:
+def compare(path: str | Path | Sequence[str | Path] | pd.DataFrame, budget: int | None = None, reference: str | None = None) -> Comparison:
     """Final performance per method and task, with t-tests against ``reference`` and the IQM.
 
     Parameters
     ----------
-    path : path or DataFrame
-        A directory of run directories (a sweep's ``out``), or ``load_results``' table.
+    path : path, list of paths, or DataFrame
+        Directories of run directories (a sweep's ``out``), or ``load_results``' table.
     budget : int, optional
         Compare at this many environment steps; default: the smallest budget of the runs.
     reference : str, optional

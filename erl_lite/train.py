@@ -15,6 +15,7 @@ run continues exactly as the uninterrupted one would have.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import typing
 from collections.abc import Callable
@@ -317,6 +318,25 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         train_env.close()  # the returned policy keeps only the action space
         if run_dir is not None:
             run_dir.unlock()
+
+
+def load(path: str | Path) -> Run:
+    """A finished run read back from its directory: ``erl.load("runs/td3-Hopper-v5-seed0")``.
+
+    Returns the Run (curve, config, final policy, and the hybrids' generations) without
+    training; the agent holds only the final actor (the CEM mean for the hybrids).
+    """
+    run_dir = RunDirectory(path)
+    if not run_dir.config_path.exists():
+        raise ValueError(f"{run_dir.path} is not a run directory (no config.json)")
+    if not (run_dir.is_done() and run_dir.policy_path.exists()):
+        raise ValueError(f"{run_dir.path} is not finished yet (no policy.pt and done): re-run its command to finish it")
+    config = json.loads(run_dir.config_path.read_text())
+    env = make_env(config["env"])
+    try:
+        return load_run(run_dir, config, env)
+    finally:
+        env.close()
 
 
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
