@@ -109,6 +109,12 @@ class RunDirectory:
         if not self.curve_path.exists():
             atomic_write_text(self.curve_path, ",".join(CURVE_COLUMNS) + "\n")
 
+    def start_fresh(self) -> None:
+        """A run that starts without a checkpoint: rows an earlier attempt wrote before its first
+        checkpoint are void (that attempt is lost), so the records restart empty."""
+        self.truncate_curve([])
+        (self.path / "generations.csv").unlink(missing_ok=True)
+
     # -- the learning curve -------------------------------------------------------------
     def append_curve_row(self, row: dict) -> None:
         with open(self.curve_path, "a", newline="") as f:

@@ -290,6 +290,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
                 return load_run(run_dir, config, train_env)
             resume = run_dir.load_checkpoint(algo) if run_dir.has_checkpoint() else None
             run_dir.create(config)
+            if resume is None:
+                run_dir.start_fresh()
         else:
             resume = None
 

@@ -167,3 +167,18 @@ def test_tensorboard_events_hold_the_evaluations_and_losses(tmp_path):
     assert [e.step for e in events.Scalars("eval/return_mean")] == list(range(0, 1201, 200))
     with pytest.raises(ValueError, match="give out as well"):
         erl.train("td3", "Pendulum-v1", steps=200, tensorboard=True)
+
+
+def test_a_run_killed_before_its_first_checkpoint_starts_again_with_a_clean_curve(tmp_path):
+    settings = {k: v for k, v in TINY.items() if k != "eval_every"}  # a hybrid evaluates after every generation
+    clean = erl.train("cem-td3", "Pendulum-v1", steps=600, out=tmp_path / "clean", progress=False, pop_size=4, **settings)
+    out = tmp_path / "killed"
+    erl.train("cem-td3", "Pendulum-v1", steps=600, out=out, progress=False, pop_size=4, **settings)
+    for name in ("checkpoint.pt", "policy.pt", "done"):  # as if killed after writing rows, before a checkpoint
+        (out / name).unlink(missing_ok=True)
+    again = erl.train("cem-td3", "Pendulum-v1", steps=600, out=out, progress=False, pop_size=4, **settings)
+    curve = pd.read_csv(out / "curve.csv")
+    assert curve["steps"].is_unique
+    pd.testing.assert_frame_equal(curve[COLUMNS], clean.curve[COLUMNS])
+    assert pd.read_csv(out / "generations.csv").equals(pd.read_csv(tmp_path / "clean" / "generations.csv"))
+    assert len(again.generations) == len(clean.generations)
