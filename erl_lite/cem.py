@@ -70,8 +70,8 @@ class SepCEM:
         if antithetic and pop_size % 2:
             raise ValueError(f"antithetic sampling needs an even pop_size, got {pop_size}")
         n_elite = pop_size // 2 if n_elite is None else n_elite
-        if not 1 <= n_elite:
-            raise ValueError(f"n_elite must be at least 1, got {n_elite}")
+        if not 1 <= n_elite <= pop_size:
+            raise ValueError(f"n_elite must be between 1 and pop_size ({pop_size}), got {n_elite}")
         if sigma_init <= 0 or extra_var < 0 or extra_var_limit < 0 or not 0 <= extra_var_decay <= 1:
             raise ValueError("sigma_init must be > 0, extra_var and extra_var_limit >= 0, extra_var_decay in [0, 1]")
         self._mean = mean.copy()

@@ -120,6 +120,7 @@ def test_state_dict_round_trip():
     [
         (lambda: SepCEM(np.zeros((2, 2))), "non-empty vector"),
         (lambda: SepCEM(np.zeros(3), pop_size=1), "pop_size must be at least 2"),
+        (lambda: SepCEM(np.zeros(3), pop_size=4, n_elite=5), r"n_elite must be between 1 and pop_size \(4\), got 5"),
         (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 4)), np.zeros(10)), r"shape \(n, 3\)"),
         (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 3)), np.zeros(9)), "10 solutions but 9 fitness"),
         (lambda: SepCEM(np.zeros(3)).tell(np.zeros((3, 3)), np.zeros(3)), "at least n_elite = 5"),
