@@ -219,7 +219,7 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
 
 
 #: hyperparameters for which 0 is meaningful, and those that may be negative
-ZERO_ALLOWED = {"start_steps", "gamma", "tau", "exploration_noise", "policy_noise", "noise_clip", "alpha"}
+ZERO_ALLOWED = {"start_steps", "gamma", "tau", "exploration_noise", "policy_noise", "noise_clip"}  # alpha = 0 has no log
 SIGNED = {"target_entropy", "initial_log_std"}
 
 

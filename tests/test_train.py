@@ -92,6 +92,7 @@ def test_every_step_counts_and_evaluation_is_not_counted():
         (dict(env="Pendulum-v0"), "unknown environment id 'Pendulum-v0'. Did you mean 'Pendulum-v1'"),
         (dict(polcy_delay=3), "unknown hyperparameter 'polcy_delay' for td3; valid: .*policy_delay"),
         (dict(alpha=0.1), "unknown hyperparameter 'alpha' for td3"),
+        (dict(algo="sac", alpha=0.0), "alpha must be a positive number, got 0.0"),
         (dict(steps=0), "steps must be a positive integer"),
         (dict(steps=-5), "steps must be a positive integer"),
         (dict(steps=2.5), "steps must be a positive integer"),
