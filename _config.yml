@@ -3,7 +3,7 @@ title: Evolutionary Reinforcement Learning for Continuous Control
 author: The erl_lite authors, after the thesis of Nguyen Trung Hieu and Tran Dinh Khang
 copyright: "2026"
 only_build_toc_files: true
-exclude_patterns: [_build, runs, "**.ipynb_checkpoints", README.md, tests, benchmarks, .pytest_cache, .ruff_cache, "*.egg-info"]
+exclude_patterns: [_build, runs, results, _static, "**.ipynb_checkpoints", README.md, tests, benchmarks, .pytest_cache, .ruff_cache, "*.egg-info"]
 
 execute:
   execute_notebooks: force     # every build runs every chapter (at the scale ERL_LITE_SCALE says)
@@ -23,6 +23,9 @@ sphinx:
     html_show_copyright: false
     suppress_warnings: ["mystnb.unknown_mime_type"]
     nb_execution_show_tb: true
+    # MathJax from the repository, not from a CDN: the formulas render offline (SVG, fonts included)
+    html_static_path: ["_static"]
+    mathjax_path: mathjax/tex-svg-full.js
 
 html:
   use_repository_button: false   # turned on once the repository has a public address

@@ -1,4 +1,4 @@
-# Table of contents. The chapters of part II (the evolutionary half) are added as they land.
+# Table of contents: the thesis' order.
 format: jb-book
 root: book/preface
 parts:
@@ -11,6 +11,17 @@ parts:
       - file: book/02_policy_gradient
       - file: book/03_deterministic_policy_gradient
       - file: book/04_td3
+      - file: book/05_sac
+  - caption: "Part II: Evolution, and evolution with gradients"
+    chapters:
+      - file: book/06_cem
+      - file: book/07_cem_rl
+      - file: book/08_etd3
+      - file: book/09_cem_sac
+  - caption: "Part III: Experiments"
+    chapters:
+      - file: book/10_results
+      - file: book/11_full_protocol
   - caption: Back matter
     chapters:
       - file: book/references

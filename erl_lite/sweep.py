@@ -131,8 +131,10 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
         for algo in algos:
             own = {k: v for k, v in overrides.items() if k in valid_overrides(algo)}
             for seed in seeds:
-                build_configs(algo, env, steps, seed, own)  # a bad value fails here, not in a worker
-                specs.append(RunSpec(algo, env, int(seed), int(steps), str(root / run_name(algo, env, seed)), own, tensorboard))
+                _, _, config = build_configs(algo, env, steps, seed, own)  # a bad value fails here, not in a worker
+                spec = RunSpec(algo, env, int(seed), int(steps), str(root / run_name(algo, env, seed)), own, tensorboard)
+                RunDirectory(spec.out).check_config(config)  # a directory holding another run is refused, even a finished one
+                specs.append(spec)
     return specs
 
 
@@ -259,7 +261,7 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
                 done.append(outcome)
                 report(outcome)
             for key, (spec, process) in list(running.items()):
-                if not process.is_alive() and process.exitcode != 0:
+                if not process.is_alive():
                     time.sleep(0.2)  # the outcome may still be in the queue
                     with contextlib.suppress(Exception):
                         while True:
@@ -270,7 +272,7 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
                     if key in running:
                         running.pop(key)
                         code = process.exitcode
-                        why = f"killed by signal {-code}" if code and code < 0 else f"exit code {code}"
+                        why = f"killed by signal {-code}" if code and code < 0 else f"exit code {code}, no report"
                         failed = Outcome(spec, "failed", f"the worker died ({why}); re-run the sweep to resume this run from its checkpoint")
                         done.append(failed)
                         report(failed)

@@ -71,5 +71,9 @@ def test_pages_in_a_browser(built):
         assert "<h1" in dom, f"{file}: no title"
         assert "Traceback (most recent call last)" not in dom, f"{file}: a Python traceback on the page"
         assert not re.search(r'class="[^"]*\boutput (stderr|traceback)\b', dom), f"{file}: error output on the page"
+        html = (built / "html" / f"{file}.html").read_text()
+        if 'class="math' in html:  # formulas are typeset by the vendored MathJax, offline
+            assert "_static/mathjax/tex-svg-full.js" in html and "cdn.jsdelivr" not in html, f"{file}: MathJax not the vendored one"
+            assert "<mjx-container" in dom and "merror" not in dom, f"{file}: formulas not typeset (or a TeX error)"
         if (ROOT / f"{file}.ipynb").exists():  # a chapter: it must show at least one figure
             assert re.search(r'<img[^>]+src="[^"]*\.png"', dom), f"{file}: a chapter without a figure"

@@ -62,6 +62,9 @@ def test_the_plan_is_checked_before_anything_runs(tmp_path):
     with pytest.raises(ValueError, match="backend must be one of local, ray"):
         erl.sweep("td3", "Pendulum-v1", "0", 100, tmp_path / "e", backend="slurm")
     assert not any(tmp_path.iterdir()), "a refused sweep writes nothing"
+    erl.train("td3", "Pendulum-v1", steps=200, seed=0, out=tmp_path / "g" / "td3-Pendulum-v1-seed0", progress=False, **TINY)
+    with pytest.raises(ValueError, match="holds another run .*steps: saved 200, asked 400"):  # finished, but not this run
+        erl.sweep("td3", "Pendulum-v1", "0", 400, tmp_path / "g", **TINY)
     result = subprocess.run([*sweep_command(tmp_path / "f", seeds="2-1")], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "seeds must look like" in result.stderr
 
