@@ -73,7 +73,9 @@ def test_pages_in_a_browser(built):
         assert not re.search(r'class="[^"]*\boutput (stderr|traceback)\b', dom), f"{file}: error output on the page"
         html = (built / "html" / f"{file}.html").read_text()
         if 'class="math' in html:  # formulas are typeset by the vendored MathJax, offline
-            assert "_static/mathjax/tex-svg-full.js" in html and "cdn.jsdelivr" not in html, f"{file}: MathJax not the vendored one"
-            assert "<mjx-container" in dom and "merror" not in dom, f"{file}: formulas not typeset (or a TeX error)"
+            assert "_static/mathjax/tex-svg-full.js" in html, f"{file}: MathJax is not the vendored one"
+            assert not re.search(r'src="https?://[^"]*mathjax', html, re.I), f"{file}: MathJax from a CDN"
+            assert "<mjx-container" in dom, f"{file}: formulas not typeset"
+            assert not re.search(r'<g[^>]*data-mml-node="merror"', dom), f"{file}: a TeX error in a formula"
         if (ROOT / f"{file}.ipynb").exists():  # a chapter: it must show at least one figure
             assert re.search(r'<img[^>]+src="[^"]*\.png"', dom), f"{file}: a chapter without a figure"
