@@ -21,7 +21,7 @@ from .agents.sac import SAC, SACConfig
 from .agents.td3 import TD3, TD3Config
 from .buffer import Batch, ReplayBuffer
 from .cem import SepCEM
-from .envs import TASKS, Task, make_env
+from .envs import TASKS, MuJoCoWarning, Task, make_env
 from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
 from .plots import curves_over_seeds, plot_learning_curves
 from .rollout import evaluate, run_episode
@@ -47,5 +47,5 @@ __all__ = [
     "ALGORITHMS", "Batch", "CheckpointError", "Comparison", "Outcome", "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
     "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
     "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
-    "make_env", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",
+    "make_env", "MuJoCoWarning", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",
 ]

@@ -8,13 +8,40 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import sys
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 EnvSpec = str | Callable[[], gym.Env]
+
+
+class MuJoCoWarning(UserWarning):
+    """A warning of MuJoCo's C library (an unstable simulation, a deprecated model attribute)."""
+
+
+# Gymnasium 1.4's half_cheetah.xml still uses `settotalmass`, which MuJoCo 4 deprecates: nothing
+# a user of the task can change, so it is not passed on.
+_NOT_PASSED_ON = ("compiler attribute 'settotalmass' is deprecated",)
+
+
+def _warn_from_mujoco(message: str) -> None:
+    if message.startswith(_NOT_PASSED_ON):
+        return
+    try:
+        warnings.warn(f"MuJoCo: {message}", MuJoCoWarning, stacklevel=2)
+    except Exception:  # a filter that makes it an error: an exception must not cross MuJoCo's C code (abort)
+        sys.stderr.write(f"MuJoCo: {message}\n")
+
+
+# MuJoCo prints its warnings straight to the process' stderr, where nothing can filter them and
+# a notebook shows them as error output. Raised as Python warnings instead, they can be shown
+# once, ignored or recorded like any other.
+mujoco.set_mju_user_warning(_warn_from_mujoco)
 
 
 @dataclass(frozen=True)
