@@ -36,8 +36,8 @@ ALPHA = 0.05  # the significance level of the marks in the tables
 def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     """Every run directory under ``paths`` (at any depth), one row per evaluation.
 
-    Columns: algo, env, seed, budget (the run's ``steps``), finished, steps, return_mean, run
-    (the directory). Directories without a curve yet are skipped; a run found twice counts once.
+    Columns: algo, env, seed, budget (the run's ``steps``), finished, steps, return_mean,
+    wall_time (seconds of training when the evaluation was made), run (the directory). Directories without a curve yet are skipped; a run found twice counts once.
     """
     roots = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     for root in roots:
@@ -54,12 +54,12 @@ def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
         curve = pd.read_csv(curve_path)
         if curve.empty:
             continue
-        frames.append(curve[["steps", "return_mean"]].assign(
+        frames.append(curve[["steps", "return_mean", "wall_time"]].assign(
             algo=config["algo"], env=config["env"], seed=int(config["seed"]), budget=int(config["steps"]),
             finished=(run_dir / "done").exists(), run=str(run_dir)))
     if not frames:
         raise ValueError(f"no run directory with a curve under {', '.join(map(str, roots))}")
-    columns = ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "run"]
+    columns = ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "wall_time", "run"]
     return pd.concat(frames, ignore_index=True)[columns]
 
 

@@ -21,7 +21,8 @@ def write_run(root, algo, env, seed, curve, budget, done=True):
     run.mkdir(parents=True)
     (run / "config.json").write_text(json.dumps({"algo": algo, "env": env, "seed": seed, "steps": budget}))
     steps, returns = zip(*curve, strict=True)
-    pd.DataFrame({"steps": steps, "return_mean": returns, "return_std": 0.0, "wall_time": 0.0}).to_csv(run / "curve.csv", index=False)
+    wall_time = [step / 100 for step in steps]  # 100 steps per second
+    pd.DataFrame({"steps": steps, "return_mean": returns, "return_std": 0.0, "wall_time": wall_time}).to_csv(run / "curve.csv", index=False)
     if done:
         (run / "done").write_text("")
 
@@ -53,6 +54,14 @@ def test_final_performance_means_sds_and_t_tests_match_scipy(results):
     assert etd3["mean"] == pytest.approx(115.0) and not etd3["significant"]
     assert np.isnan(table.loc[("Hopper-v5", "td3"), "student_p"])
     assert comparison.incomplete == ["sac-Hopper-v5-seed3 (at 500 of 1000 steps)"]
+
+
+def test_load_results_reads_every_evaluation_with_its_wall_time(results):
+    table = erl.load_results(results)
+    assert len(table) == 3 * 3 * 3 + 2 + 2
+    assert list(table.columns) == ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "wall_time", "run"]
+    assert (table["wall_time"] == table["steps"] / 100).all()
+    assert table.loc[table["run"].str.endswith("sac-Hopper-v5-seed3"), "finished"].eq(False).all()
 
 
 def test_the_budget_picks_the_last_evaluation_at_or_before_it(results):
