@@ -37,7 +37,8 @@ def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     """Every run directory under ``paths`` (at any depth), one row per evaluation.
 
     Columns: algo, env, seed, budget (the run's ``steps``), finished, steps, return_mean,
-    wall_time (seconds of training when the evaluation was made), run (the directory). Directories without a curve yet are skipped; a run found twice counts once.
+    wall_time (seconds of training when the evaluation was made), run (the directory).
+    Directories without a curve yet are skipped; a run found twice counts once.
     """
     roots = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     for root in roots:
