@@ -62,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--address", default=None, help="sweep with --backend ray: the cluster (e.g. auto); default: a local Ray")
     run.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events into each run directory")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--label", default=None, help="the method's name in compare's tables and the run directories' names "
+                     "(one algorithm), e.g. td3-3updates for TD3 with --updates-per-step 3")
     group = run.add_argument_group("hyperparameters (defaults: ALGORITHMS.md; see each agent's docstring)")
     for name, annotation in hyperparameter_flags().items():
         add_flag(group, name, annotation)
@@ -100,7 +102,7 @@ def main_compare(args: argparse.Namespace) -> int:
 
 def main_sweep(args: argparse.Namespace, overrides: dict) -> int:
     outcomes = sweep(args.algo, args.env, ",".join(args.seeds) if args.seeds is not None else str(args.seed or 0), args.steps, args.out or "runs",
-                     jobs=args.jobs, backend=args.backend, address=args.address, tensorboard=args.tensorboard, **overrides)
+                     jobs=args.jobs, backend=args.backend, address=args.address, tensorboard=args.tensorboard, label=args.label, **overrides)
     return 1 if any(o.status == "failed" for o in outcomes) else 0
 
 
@@ -115,9 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.seeds is not None or "," in args.algo or "," in args.env:
             return main_sweep(args, overrides)
         args.seed = args.seed or 0
-        out = args.out or f"runs/{args.algo}-{args.env}-seed{args.seed}"
+        out = args.out or f"runs/{args.label or args.algo}-{args.env}-seed{args.seed}"
         run = train(args.algo, args.env, steps=args.steps, seed=args.seed, out=out, progress=not args.no_progress,
-                    tensorboard=args.tensorboard, **overrides)
+                    tensorboard=args.tensorboard, label=args.label, **overrides)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -126,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(f"{args.algo} on {args.env}, seed {args.seed}: run directory {run.out}")
     print(run.curve.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
+    updates = run.curve["updates"].iloc[-1]
+    if updates == updates:  # NaN for a run finished before updates were recorded
+        print(f"{int(updates):,} gradient updates in {int(run.curve['steps'].iloc[-1]):,} environment steps")
     return 0
 
 

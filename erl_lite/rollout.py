@@ -31,9 +31,10 @@ def run_episode(policy: PolicyFn, env: gym.Env, seed: int | None = None) -> tupl
     return total, length
 
 
-def evaluate_episodes(policy: PolicyFn, env: gym.Env, episodes: int, seed: int) -> np.ndarray:
-    """Returns of ``episodes`` episodes, episode k starting from ``reset(seed=seed + k)``."""
-    return np.array([run_episode(policy, env, seed=seed + k)[0] for k in range(episodes)])
+def evaluate_episodes(policy: PolicyFn, env: gym.Env, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Returns and lengths of ``episodes`` episodes, episode k starting from ``reset(seed=seed + k)``."""
+    results = [run_episode(policy, env, seed=seed + k) for k in range(episodes)]
+    return np.array([r for r, _ in results]), np.array([n for _, n in results])
 
 
 def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10, seed: int = 0) -> tuple[float, float]:
@@ -54,7 +55,7 @@ def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10, seed:
         raise ValueError(f"episodes must be a positive integer, got {episodes}")
     instance = env if isinstance(env, gym.Env) else make_env(env, rescale=False)
     try:
-        returns = evaluate_episodes(policy, instance, episodes, seed)
+        returns, _ = evaluate_episodes(policy, instance, episodes, seed)
     finally:
         if instance is not env:
             instance.close()

@@ -19,7 +19,11 @@ import torch
 
 CHECKPOINT_FORMAT = "erl_lite-checkpoint-v1"
 POLICY_FORMAT = "erl_lite-policy-v1"
-CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
+CURVE_COLUMNS = ["steps", "return_mean", "return_std", "length_mean", "updates", "wall_time"]
+#: the columns of curve.csv before episode lengths and update counts were recorded
+LEGACY_CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
+#: hyperparameters added later, with the value that reproduces what a run made before them did
+LEGACY_CONFIG_VALUES = {"raise_after_warmup": False}
 
 
 class CheckpointError(RuntimeError):
@@ -71,6 +75,7 @@ class RunDirectory:
         except json.JSONDecodeError as err:
             raise ValueError(f"{self.config_path} is not valid JSON ({err}); choose another output directory") from err
         wanted = to_json(config)
+        saved = with_legacy_values(saved, wanted)
         if saved != wanted:
             keys = sorted(set(saved) | set(wanted))
             diff = [f"{k}: saved {saved.get(k)!r}, asked {wanted.get(k)!r}" for k in keys if saved.get(k) != wanted.get(k)]
@@ -128,7 +133,8 @@ class RunDirectory:
         atomic_write_text(self.curve_path, "\n".join(lines) + "\n")
 
     def read_curve(self) -> pd.DataFrame:
-        return pd.read_csv(self.curve_path)
+        """The curve, with the columns of CURVE_COLUMNS (NaN where an older run did not record one)."""
+        return read_curve_file(self.curve_path)
 
     # -- checkpoints ----------------------------------------------------------------------
     def save_checkpoint(self, state: dict) -> None:
@@ -147,6 +153,18 @@ class RunDirectory:
 
     def mark_done(self) -> None:
         atomic_write_text(self.done_path, "")
+
+
+def with_legacy_values(saved: dict, wanted: dict) -> dict:
+    """``saved`` with the hyperparameters it predates filled in as the run had them."""
+    missing = {k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in wanted and k not in saved}
+    return {**saved, **missing}
+
+
+def read_curve_file(path: Path) -> pd.DataFrame:
+    """A curve.csv, new or old, with the columns of CURVE_COLUMNS."""
+    curve = pd.read_csv(path)
+    return curve.reindex(columns=CURVE_COLUMNS)
 
 
 def load_trusted(path: Path, expected_format: str) -> dict:

@@ -15,7 +15,7 @@ import torch
 from tqdm.auto import tqdm
 
 from .rollout import evaluate_episodes
-from .rundir import CURVE_COLUMNS, RunDirectory
+from .rundir import CURVE_COLUMNS, LEGACY_CURVE_COLUMNS, RunDirectory
 
 LOSS_LOG_EVERY = 1_000  # environment steps between two TensorBoard loss records
 
@@ -62,6 +62,7 @@ class Recorder:
         self.checkpoint_pending = False
         self.eval_seed = 2**20 + 1000 * config["seed"]  # the same start states at every evaluation
         self.writer = None  # a TensorBoard SummaryWriter, when asked for
+        self.count_updates: Callable[[], int] = lambda: 0  # the agent's gradient updates so far (set by train)
         self._last_loss_log: dict[str, int] = {}
         self.bar = tqdm(total=config["steps"], unit="step", disable=not progress, dynamic_ncols=True, desc=f"{config['algo']} {config['env']}")
 
@@ -74,9 +75,13 @@ class Recorder:
         return self.wall_time + time.perf_counter() - self._started
 
     def evaluate(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> dict:
-        """Evaluate ``act`` (deterministic, in [-1, 1]) and append a row to the curve."""
-        returns = evaluate_episodes(act, self.eval_env, self.eval_config.eval_episodes, self.eval_seed)
-        row = {"steps": int(step), "return_mean": float(returns.mean()), "return_std": float(returns.std()), "wall_time": round(self.elapsed(), 3)}
+        """Evaluate ``act`` (deterministic, in [-1, 1]) and append a row to the curve: the
+        return's mean and SD, the mean episode length and the gradient updates made so far."""
+        returns, lengths = evaluate_episodes(act, self.eval_env, self.eval_config.eval_episodes, self.eval_seed)
+        row = {
+            "steps": int(step), "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+            "length_mean": float(lengths.mean()), "updates": int(self.count_updates()), "wall_time": round(self.elapsed(), 3),
+        }
         self.rows.append(row)
         if self.run_dir is not None:
             self.run_dir.append_curve_row(row)
@@ -120,10 +125,11 @@ class Recorder:
         self.bar.update(step - self.bar.n)
 
     def state(self) -> dict:
-        return {"curve_rows": [list(r.values()) for r in self.rows], "wall_time": self.elapsed()}
+        return {"curve_rows": [[r[c] for c in CURVE_COLUMNS] for r in self.rows], "wall_time": self.elapsed()}
 
     def load_state(self, state: dict) -> None:
-        self.rows = [dict(zip(CURVE_COLUMNS, r, strict=True)) for r in state["curve_rows"]]
+        columns = {len(CURVE_COLUMNS): CURVE_COLUMNS, len(LEGACY_CURVE_COLUMNS): LEGACY_CURVE_COLUMNS}
+        self.rows = [{c: float("nan") for c in CURVE_COLUMNS} | dict(zip(columns[len(r)], r, strict=True)) for r in state["curve_rows"]]
         self.wall_time = state["wall_time"]
         self._started = time.perf_counter()
         if self.run_dir is not None:

@@ -28,6 +28,7 @@ import pandas as pd
 from scipy import stats
 
 from .plots import plot_learning_curves
+from .rundir import read_curve_file
 from .train import ALGORITHMS
 
 ALPHA = 0.05  # the significance level of the marks in the tables
@@ -36,8 +37,11 @@ ALPHA = 0.05  # the significance level of the marks in the tables
 def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     """Every run directory under ``paths`` (at any depth), one row per evaluation.
 
-    Columns: algo, env, seed, budget (the run's ``steps``), finished, steps, return_mean,
-    wall_time (seconds of training when the evaluation was made), run (the directory).
+    Columns: algo (the method: the run's label if it was given one, e.g. a compute-matched
+    baseline, else its algorithm), env, seed, budget (the run's ``steps``), finished, steps,
+    return_mean, length_mean (mean evaluation episode length), updates (gradient updates made
+    so far), episodes (evaluation episodes per point), wall_time (seconds of training when the evaluation was made), run (the
+    directory). Runs made before episode lengths and updates were recorded have NaN there.
     Directories without a curve yet are skipped; a run found twice counts once.
     """
     roots = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
@@ -52,23 +56,25 @@ def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
         if not curve_path.exists():
             continue
         config = json.loads(config_path.read_text())
-        curve = pd.read_csv(curve_path)
+        curve = read_curve_file(curve_path)
         if curve.empty:
             continue
-        frames.append(curve[["steps", "return_mean", "wall_time"]].assign(
-            algo=config["algo"], env=config["env"], seed=int(config["seed"]), budget=int(config["steps"]),
-            finished=(run_dir / "done").exists(), run=str(run_dir)))
+        frames.append(curve[["steps", "return_mean", "length_mean", "updates", "wall_time"]].assign(
+            algo=config.get("label") or config["algo"], env=config["env"], seed=int(config["seed"]), budget=int(config["steps"]),
+            finished=(run_dir / "done").exists(), episodes=int(config.get("eval_episodes", 10)), run=str(run_dir)))
     if not frames:
         raise ValueError(f"no run directory with a curve under {', '.join(map(str, roots))}")
-    columns = ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "wall_time", "run"]
+    columns = ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "length_mean", "updates", "wall_time", "episodes", "run"]
     return pd.concat(frames, ignore_index=True)[columns]
 
 
 def final_performance(results: pd.DataFrame, budget: int) -> tuple[pd.DataFrame, list[str]]:
     """The last evaluation at or before ``budget`` of every run that got there.
 
-    Returns the per-run table (algo, env, seed, steps, final) and the runs left out because
-    they have not reached the budget yet.
+    Returns the per-run table (algo, env, seed, steps, final, length, updates, peak, drop)
+    and the runs left out because they have not reached the budget yet. ``length`` and
+    ``updates`` are those of the final evaluation; ``peak`` is the best evaluation up to the
+    budget and ``drop`` the largest fall of the curve below its running peak (``largest_drop``).
     """
     rows, incomplete = [], []
     for run, curve in results.groupby("run", sort=True):
@@ -79,8 +85,23 @@ def final_performance(results: pd.DataFrame, budget: int) -> tuple[pd.DataFrame,
             continue
         before = curve[curve["steps"] <= budget].sort_values("steps")
         last = before.iloc[-1]
-        rows.append({"algo": first["algo"], "env": first["env"], "seed": int(first["seed"]), "steps": int(last["steps"]), "final": float(last["return_mean"])})
-    return pd.DataFrame(rows, columns=["algo", "env", "seed", "steps", "final"]), incomplete
+        returns = before["return_mean"].to_numpy()
+        rows.append({"algo": first["algo"], "env": first["env"], "seed": int(first["seed"]), "steps": int(last["steps"]),
+                     "final": float(last["return_mean"]), "length": float(last["length_mean"]), "updates": float(last["updates"]),
+                     "peak": float(returns.max()), "drop": largest_drop(returns)})
+    return pd.DataFrame(rows, columns=FINAL_COLUMNS), incomplete
+
+
+FINAL_COLUMNS = ["algo", "env", "seed", "steps", "final", "length", "updates", "peak", "drop"]
+
+
+def largest_drop(returns) -> float:
+    """The stability figure of a learning curve: the largest fall of the evaluation return
+    below its running peak, max_t (max_{s <= t} R_s - R_t) (0 for a curve that never falls)."""
+    returns = np.asarray(returns, dtype=float)
+    if returns.size == 0:
+        return float("nan")
+    return float(np.max(np.maximum.accumulate(returns) - returns))
 
 
 def iqm_with_ci(values: np.ndarray, confidence: float = 0.95, resamples: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
@@ -113,9 +134,11 @@ class Comparison:
     ----------
     table : pandas.DataFrame
         One row per (env, algo): n, mean, sd, student_p, welch_p (against ``reference``),
-        significant (Student's p < 0.05), iqm, iqm_low, iqm_high.
+        significant (Student's p < 0.05), iqm, iqm_low, iqm_high, and the means over seeds of
+        the final evaluation's episode length (length), the gradient updates made (updates)
+        and the stability figure (drop: the largest fall below the running peak).
     final : pandas.DataFrame
-        The final performance of every run (algo, env, seed, steps, final).
+        The final performance of every run (see ``final_performance``).
     budget : int
     reference : str
     incomplete : list of str
@@ -150,19 +173,32 @@ class Comparison:
             out.setdefault(env, {})[algo] = f"{row['iqm']:.1f} [{row['iqm_low']:.1f}, {row['iqm_high']:.1f}]"
         return pd.DataFrame.from_dict(out, orient="index").fillna("")
 
+    def stability_wide(self) -> pd.DataFrame:
+        """Per task and method: the largest drop after the peak, the final episode length and the
+        gradient updates (means over seeds; "?" for runs that predate the record)."""
+        out = {}
+        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
+            length = f"{row['length']:.0f}" if np.isfinite(row["length"]) else "?"
+            updates = f"{row['updates'] / 1000:.0f}k" if np.isfinite(row["updates"]) else "?"
+            out.setdefault(env, {})[algo] = f"drop {row['drop']:.0f}, length {length}, updates {updates}"
+        return pd.DataFrame.from_dict(out, orient="index").fillna("")
+
     def caption(self) -> str:
-        text = (f"Final performance at {self.budget:,} steps: mean ± SD over seeds of the last evaluation (10 episodes) at or before "
+        episodes = sorted(set(self.results["episodes"])) if self.results is not None and "episodes" in self.results else []
+        of = f" ({'/'.join(map(str, episodes))} episodes)" if episodes else ""
+        text = (f"Final performance at {self.budget:,} steps: mean ± SD over seeds of the last evaluation{of} at or before "
                 f"the budget; p: two-sided Student's t-test against {self.reference} (and Welch's); * p < {ALPHA}.")
         if self.incomplete:
             text += f" Left out (budget not reached): {', '.join(self.incomplete)}."
         return text
 
     def to_string(self) -> str:
-        return "\n\n".join([self.caption(), self.wide().to_string(), "Interquartile mean [95% bootstrap CI]:", self.iqm_wide().to_string()])
+        return "\n\n".join([self.caption(), self.wide().to_string(), "Interquartile mean [95% bootstrap CI]:", self.iqm_wide().to_string(),
+                            STABILITY_CAPTION, self.stability_wide().to_string()])
 
     def to_markdown(self) -> str:
         return "\n\n".join([self.caption(), markdown_table(self.wide(markdown=True), "task"), "Interquartile mean [95% bootstrap CI]:",
-                            markdown_table(self.iqm_wide(), "task")])
+                            markdown_table(self.iqm_wide(), "task"), STABILITY_CAPTION, markdown_table(self.stability_wide(), "task")])
 
     def figure(self, width: float = 5.0) -> plt.Figure:
         """The learning curves: one panel per task, a line and a band of one SD per method."""
@@ -175,6 +211,11 @@ class Comparison:
             plot_learning_curves(runs, ax=ax, title=env)
         fig.tight_layout()
         return fig
+
+
+STABILITY_CAPTION = ("Stability and cost, means over seeds: drop, the largest fall of the evaluation return below its running "
+                     "peak; length, the final evaluation's mean episode length; updates, the gradient updates (critic "
+                     "mini-batches) made by the budget.")
 
 
 def markdown_table(frame: pd.DataFrame, index_name: str) -> str:
@@ -228,9 +269,11 @@ def compare(path: str | Path | Sequence[str | Path] | pd.DataFrame, budget: int 
             values = here.loc[here["algo"] == algo, "final"].to_numpy()
             student, welch = t_tests(values, ref_values) if algo != reference else (float("nan"), float("nan"))
             iqm, low, high = iqm_with_ci(values)
+            runs = here[here["algo"] == algo]
             rows.append({"env": env, "algo": algo, "n": len(values), "mean": values.mean(), "sd": values.std(ddof=1) if len(values) > 1 else float("nan"),
-                         "student_p": student, "welch_p": welch, "significant": bool(student < ALPHA), "iqm": iqm, "iqm_low": low, "iqm_high": high})
+                         "student_p": student, "welch_p": welch, "significant": bool(student < ALPHA), "iqm": iqm, "iqm_low": low, "iqm_high": high,
+                         "length": runs["length"].mean(), "updates": runs["updates"].mean(), "drop": runs["drop"].mean()})
     return Comparison(pd.DataFrame(rows), final, int(budget), reference, incomplete, results)
 
 
-__all__ = ["ALPHA", "Comparison", "compare", "final_performance", "iqm_with_ci", "load_results", "t_tests"]
+__all__ = ["ALPHA", "Comparison", "compare", "final_performance", "iqm_with_ci", "largest_drop", "load_results", "t_tests"]

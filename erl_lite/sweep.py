@@ -56,6 +56,7 @@ class RunSpec:
     out: str
     overrides: dict = dataclasses.field(default_factory=dict, hash=False)
     tensorboard: bool = False
+    label: str | None = None
 
     @property
     def name(self) -> str:
@@ -105,11 +106,13 @@ def run_name(algo: str, env: str, seed: int) -> str:
     return f"{algo}-{env.replace(':', '.').replace('/', '.')}-seed{seed}"
 
 
-def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps: int, out: str | os.PathLike, overrides: dict | None = None, tensorboard: bool = False) -> list[RunSpec]:
+def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps: int, out: str | os.PathLike, overrides: dict | None = None,
+         tensorboard: bool = False, label: str | None = None) -> list[RunSpec]:
     """Every run of the sweep, checked before anything starts.
 
     An override goes to every algorithm that has that hyperparameter (``alpha`` to SAC and
-    CEM-SAC, not to TD3); one that no algorithm of the sweep has is an error.
+    CEM-SAC, not to TD3); one that no algorithm of the sweep has is an error. A ``label``
+    (one algorithm only) names the runs ``LABEL-ENV-seedS`` and the method in ``compare``.
     """
     overrides = dict(overrides or {})
     algos, envs, seeds = list(algos), list(envs), list(seeds)
@@ -122,6 +125,8 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
         if not isinstance(env, str):
             raise ValueError(f"a sweep names its envs by Gymnasium id (workers build them), got {env!r}")
         check_env_id(env)
+    if label is not None and len(algos) != 1:
+        raise ValueError(f"a label names one method: give one algorithm with it, not {len(algos)} ({', '.join(algos)})")
     unused = sorted(k for k in overrides if not any(k in valid_overrides(a) for a in algos))
     if unused:
         raise ValueError(f"no algorithm of the sweep ({', '.join(algos)}) has the hyperparameter(s) {', '.join(unused)}")
@@ -131,8 +136,8 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
         for algo in algos:
             own = {k: v for k, v in overrides.items() if k in valid_overrides(algo)}
             for seed in seeds:
-                _, _, config = build_configs(algo, env, steps, seed, own)  # a bad value fails here, not in a worker
-                spec = RunSpec(algo, env, int(seed), int(steps), str(root / run_name(algo, env, seed)), own, tensorboard)
+                _, _, config = build_configs(algo, env, steps, seed, own, label)  # a bad value fails here, not in a worker
+                spec = RunSpec(algo, env, int(seed), int(steps), str(root / run_name(label or algo, env, seed)), own, tensorboard, label)
                 RunDirectory(spec.out).check_config(config)  # a directory holding another run is refused, even a finished one
                 specs.append(spec)
     return specs
@@ -140,7 +145,7 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
 
 def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable[int] | str, steps: int, out: str | os.PathLike,
           jobs: int = 1, backend: str = "local", address: str | None = None, tensorboard: bool = False,
-          verbose: bool = True, **overrides: Any) -> list[Outcome]:
+          verbose: bool = True, label: str | None = None, **overrides: Any) -> list[Outcome]:
     """Run every (algorithm, env, seed) and return what became of each run.
 
     Parameters
@@ -162,6 +167,9 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
         Also write TensorBoard events into each run directory.
     verbose : bool
         Print a line as each run ends.
+    label : str, optional
+        With one algorithm: the method's name (run directories ``LABEL-ENV-seedS``, and the
+        column in ``compare``), e.g. ``"td3-3updates"`` for a compute-matched baseline.
     **overrides
         Hyperparameters, as for ``erl.train``.
 
@@ -177,7 +185,7 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
-    specs = plan(algos, envs, seeds, steps, out, overrides, tensorboard)
+    specs = plan(algos, envs, seeds, steps, out, overrides, tensorboard, label)
     Path(out).mkdir(parents=True, exist_ok=True)
     todo = []
     outcomes: dict[str, Outcome] = {}
@@ -214,7 +222,8 @@ def execute(spec: RunSpec) -> Outcome:
     torch.set_num_threads(1)
     started = time.perf_counter()
     try:
-        train(spec.algo, spec.env, steps=spec.steps, seed=spec.seed, out=spec.out, progress=False, tensorboard=spec.tensorboard, **spec.overrides)
+        train(spec.algo, spec.env, steps=spec.steps, seed=spec.seed, out=spec.out, progress=False, tensorboard=spec.tensorboard,
+              label=spec.label, **spec.overrides)
     except Exception as err:  # reported, never raised: one failed run does not stop a sweep
         return Outcome(spec, "failed", f"{''.join(traceback.format_exception(err))}\n{type(err).__name__}: {err}", time.perf_counter() - started)
     return Outcome(spec, "finished", None, time.perf_counter() - started)

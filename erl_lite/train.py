@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -168,11 +169,12 @@ def coerce(name: str, value: Any, annotation: Any) -> Any:
     raise ValueError(f"{name} must be {kind}, got {value!r}")
 
 
-def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dict) -> tuple[Any, EvalConfig, dict]:
+def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dict, label: str | None = None) -> tuple[Any, EvalConfig, dict]:
     """Validate the arguments of ``train`` and resolve every hyperparameter.
 
     Returns the agent's config, the evaluation config and the JSON-ready record of both.
     """
+    check_label(label)
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps <= 0:
@@ -209,6 +211,7 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
     eval_config = EvalConfig(**eval_kwargs)
     record = {
         "algo": algo,
+        **({"label": label} if label is not None else {}),
         "env": env_name(env),
         "steps": int(steps),
         "seed": int(seed),
@@ -216,6 +219,14 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         **{k: v for k, v in dataclasses.asdict(eval_config).items() if k in evaluation_fields},
     }
     return agent_config, eval_config, to_json(record)
+
+
+def check_label(label: str | None) -> None:
+    """A method label names run directories and table columns: letters, digits, '.', '_', '-'."""
+    if label is None:
+        return
+    if not isinstance(label, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", label):
+        raise ValueError(f"label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got {label!r}")
 
 
 #: hyperparameters for which 0 is meaningful, and those that may be negative
@@ -233,7 +244,7 @@ def make_agent(algo: str, agent_config, env: gym.Env, seed: int):
 
 
 def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | None = None, progress: bool = True,
-          tensorboard: bool = False, **overrides) -> Run:
+          tensorboard: bool = False, label: str | None = None, **overrides) -> Run:
     """Train ``algo`` on ``env`` for a budget of ``steps`` environment steps.
 
     Parameters
@@ -255,6 +266,9 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     tensorboard : bool
         Also write TensorBoard events to ``out/tensorboard`` (evaluation returns, losses every
         1,000 steps, steps per second): ``tensorboard --logdir runs``. Needs ``out``.
+    label : str, optional
+        The method's name in ``compare``'s tables when it is not the algorithm's, e.g.
+        ``"td3-3updates"`` for TD3 with ``updates_per_step=3`` (recorded in config.json).
     **overrides
         Hyperparameters (see ``valid_overrides(algo)`` and each agent's config docstring),
         e.g. ``batch_size=128, eval_every=1000``.
@@ -276,7 +290,7 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     RunLockedError
         If another process is training into ``out``.
     """
-    agent_config, eval_config, config = build_configs(algo, env, steps, seed, overrides)
+    agent_config, eval_config, config = build_configs(algo, env, steps, seed, overrides, label)
     if tensorboard and out is None:
         raise ValueError("tensorboard=True writes its events into the run directory: give out as well")
     train_env = make_env(env)
@@ -300,6 +314,7 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         loop_rng = np.random.default_rng(loop_seed)
         agent = make_agent(algo, agent_config, train_env, agent_seed)
         recorder = Recorder(config, eval_config, eval_env, run_dir, progress)
+        recorder.count_updates = lambda: agent.num_updates
         if resume is not None:
             recorder.load_state(resume["recorder"])
             recorder.progress(resume["step"])
@@ -344,7 +359,7 @@ def load(path: str | Path) -> Run:
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
     """A finished run read back from its directory: curve, config and final policy."""
     state = load_trusted(run_dir.policy_path, POLICY_FORMAT)
-    agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed")})
+    agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed", "label")}, config.get("label"))
     agent = make_agent(config["algo"], agent_config, env, config["seed"])
     agent.actor.load_state_dict(state["actor"])
     policy = Policy(lambda o: agent.act(o, explore=False), env.original_action_space)

@@ -136,3 +136,46 @@ def test_parallel_and_sequential_population_evaluation_take_the_same_actions():
         assert lengths.tolist() == [100] * 5 and finished.all()
     assert actions[True].shape == (5, 100, 6)
     assert np.allclose(actions[True], actions[False], atol=1e-5)
+
+
+# -- the raise of updates_per_step --------------------------------------------------------
+
+
+def test_the_raise_of_updates_per_step_is_measured_after_the_warm_up():
+    from erl_lite.hybrids.erl import CEMSACConfig, updates_per_step_at
+
+    reference = CEMSACConfig(start_steps=10_000)  # the default: the reference code's schedule
+    # 100k steps, 10k warm-up: the raise comes at 10,000 + 0.1 * 90,000 = 19,000
+    assert [updates_per_step_at(s, reference, 100_000) for s in (10_001, 18_999, 19_000)] == [2, 2, 3]
+    all_steps = CEMSACConfig(start_steps=10_000, raise_after_warmup=False)
+    assert [updates_per_step_at(s, all_steps, 100_000) for s in (9_999, 10_000, 10_001)] == [2, 3, 3]
+    assert updates_per_step_at(1, CEMSACConfig(start_steps=0, raise_at=0.0), 100) == 3  # raise_at 0: raised from the start
+
+
+def test_the_hybrids_record_their_gradient_updates():
+    script = [10.0, -4.0, 0.0, 10.0, 0.0, 10.5, 0.0, -4.0, 0.0, -3.9]
+    run, _ = erl_run("etd3", script, steps=len(script) * 5, updates_per_step=2, raised_updates_per_step=2)
+    # 4 training episodes of 5 steps, 2 updates after each step
+    assert run.curve["updates"].iloc[-1] == run.generations["gradient_steps"].sum() == 40
+    assert run.curve["length_mean"].iloc[-1] == 5.0
+
+
+def test_an_old_hybrid_run_is_told_apart_by_its_schedule(tmp_path):
+    import json
+
+    factory = scripted_factory([1.0] * 4)
+    erl.train("cem-sac", factory, steps=20, seed=0, progress=False, out=tmp_path / "run", **{**TINY, "pop_size": 4})
+    config_path = tmp_path / "run" / "config.json"
+    config = json.loads(config_path.read_text())
+    del config["raise_after_warmup"]  # a run made before the schedule was a choice
+    config_path.write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="raise_after_warmup: saved False, asked True"):
+        erl.train("cem-sac", factory, steps=20, seed=0, progress=False, out=tmp_path / "run", **{**TINY, "pop_size": 4})
+    erl.train("cem-sac", factory, steps=20, seed=0, progress=False, out=tmp_path / "run", raise_after_warmup=False, **{**TINY, "pop_size": 4})
+
+
+def test_cem_td3_counts_its_critic_updates():
+    run = erl.train("cem-td3", PointEnv, steps=200, seed=0, progress=False, **{**TINY, "pop_size": 4})
+    trained = run.generations.query("origin == 'trained'")
+    # per generation: (actor_steps // (N/2)) critic steps for each of the N/2 trained actors
+    assert run.curve["updates"].iloc[-1] == sum(trained["gradient_steps"] // 2) > 0

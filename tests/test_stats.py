@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 import erl_lite as erl
-from erl_lite.stats import iqm_with_ci
+from erl_lite.stats import iqm_with_ci, largest_drop
 
 matplotlib.use("Agg")
 
@@ -59,8 +59,10 @@ def test_final_performance_means_sds_and_t_tests_match_scipy(results):
 def test_load_results_reads_every_evaluation_with_its_wall_time(results):
     table = erl.load_results(results)
     assert len(table) == 3 * 3 * 3 + 2 + 2
-    assert list(table.columns) == ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "wall_time", "run"]
+    assert list(table.columns) == ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "length_mean", "updates",
+                                   "wall_time", "episodes", "run"]
     assert (table["wall_time"] == table["steps"] / 100).all()
+    assert table["length_mean"].isna().all() and table["updates"].isna().all()  # old curves: the columns they lack are NaN
     assert table.loc[table["run"].str.endswith("sac-Hopper-v5-seed3"), "finished"].eq(False).all()
 
 
@@ -78,7 +80,7 @@ def test_tables_as_text_markdown_and_figure(results):
     text = comparison.to_string()
     assert "td3 (n=3)" in text and "220.0 ± 20.0 (p=" in text and "*" in text and "Interquartile mean" in text
     markdown = comparison.to_markdown()
-    assert markdown.count("| task |") == 2 and "**220.0 ± 20.0" in markdown and "Walker2d-v5" in markdown
+    assert markdown.count("| task |") == 3 and "**220.0 ± 20.0" in markdown and "Walker2d-v5" in markdown
     figure = comparison.figure()
     assert [ax.get_title() for ax in figure.axes] == ["Hopper-v5", "Walker2d-v5"]
     assert len(figure.axes[0].get_lines()) == 3  # td3, sac (the unfinished run is left out of the table, not the curves), etd3
@@ -113,3 +115,30 @@ def test_the_compare_command(results, tmp_path):
     assert "t-test against sac" in result.stdout and "| Hopper-v5 |" in result.stdout and figure.stat().st_size > 10_000
     bad = subprocess.run([sys.executable, "-m", "erl_lite", "compare", str(results), "--reference", "td4"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "reference 'td4' has no run" in bad.stderr
+
+
+def test_largest_drop_is_the_fall_below_the_running_peak():
+    assert largest_drop([0.0, 10.0, 4.0, 12.0, 9.0, 15.0]) == 6.0  # 10 -> 4
+    assert largest_drop([1.0, 2.0, 3.0]) == 0.0
+    assert largest_drop([5.0, -5.0]) == 10.0
+
+
+def test_lengths_updates_and_stability_are_read_from_new_curves(tmp_path):
+    def write(algo, seed, returns, lengths, updates, label=None):
+        run = tmp_path / f"{label or algo}-Hopper-v5-seed{seed}"
+        run.mkdir()
+        config = {"algo": algo, "env": "Hopper-v5", "seed": seed, "steps": 200, **({"label": label} if label else {})}
+        (run / "config.json").write_text(json.dumps(config))
+        pd.DataFrame({"steps": [0, 100, 200], "return_mean": returns, "return_std": 0.0, "length_mean": lengths,
+                      "updates": updates, "wall_time": 1.0}).to_csv(run / "curve.csv", index=False)
+        (run / "done").write_text("")
+
+    write("td3", 0, [0.0, 50.0, 20.0], [10, 80, 40], [0, 50, 150])  # drop 30
+    write("td3", 1, [0.0, 40.0, 40.0], [10, 80, 60], [0, 50, 150])  # drop 0
+    write("td3", 0, [0.0, 90.0, 100.0], [10, 80, 1000], [0, 150, 450], label="td3-3updates")
+    comparison = erl.compare(tmp_path)
+    table = comparison.table.set_index("algo")
+    assert list(table.index) == ["td3", "td3-3updates"]  # a label is a method of its own
+    assert table.loc["td3", "drop"] == 15.0 and table.loc["td3", "length"] == 50.0 and table.loc["td3", "updates"] == 150.0
+    assert table.loc["td3-3updates", "updates"] == 450.0
+    assert "drop 15, length 50, updates 0k" in comparison.to_string()

@@ -10,13 +10,14 @@ import torch
 from toy_envs import DiscreteEnv, PointEnv, UnboundedEnv
 
 import erl_lite as erl
+from erl_lite.rundir import RunDirectory
 
 FAST = dict(hidden_sizes=(16, 16), batch_size=32, start_steps=50, eval_every=100, eval_episodes=2)
 
 
 def test_run_contract():
     run = erl.train("td3", PointEnv, steps=300, seed=0, progress=False, **FAST)
-    assert list(run.curve.columns) == ["steps", "return_mean", "return_std", "wall_time"]
+    assert list(run.curve.columns) == ["steps", "return_mean", "return_std", "length_mean", "updates", "wall_time"]
     assert run.curve["steps"].tolist() == [0, 100, 200, 300]
     action = run.policy(np.zeros(1, dtype=np.float32))
     assert action.shape == (1,) and -2.0 <= action[0] <= 2.0  # the env's own bounds
@@ -177,3 +178,38 @@ def test_resume_in_process_continues_exactly(tmp_path):
     pd.testing.assert_frame_equal(again.curve[cols], full.curve[cols])
     obs = np.array([0.3], dtype=np.float32)
     assert np.allclose(again.policy(obs), resumed.policy(obs))
+
+
+# -- what each evaluation records ------------------------------------------------------------
+
+
+def test_the_curve_records_episode_length_and_gradient_updates(tmp_path):
+    run = erl.train("td3", PointEnv, steps=250, seed=0, progress=False, out=tmp_path / "run", **{**FAST, "updates_per_step": 2})
+    start = FAST["start_steps"]
+    assert (run.curve["length_mean"] == 20.0).all()  # PointEnv's episodes last 20 steps
+    # updates_per_step updates after each step past the warm-up
+    expected = [2 * max(0, s - start) for s in run.curve["steps"]]
+    assert run.curve["updates"].tolist() == expected
+    pd.testing.assert_frame_equal(RunDirectory(tmp_path / "run").read_curve(), run.curve, check_dtype=False)
+
+
+def test_a_run_directory_from_before_the_new_columns_still_loads(tmp_path):
+    run = erl.train("td3", PointEnv, steps=100, seed=0, progress=False, out=tmp_path / "run", **FAST)
+    curve_path = tmp_path / "run" / "curve.csv"
+    pd.read_csv(curve_path)[["steps", "return_mean", "return_std", "wall_time"]].to_csv(curve_path, index=False)
+    old = RunDirectory(tmp_path / "run").read_curve()
+    assert list(old.columns) == list(run.curve.columns)
+    assert old["return_mean"].tolist() == run.curve["return_mean"].tolist() and old["updates"].isna().all()
+
+
+def test_a_checkpoint_from_before_the_new_columns_resumes_its_curve(tmp_path):
+    from erl_lite.session import EvalConfig, Recorder
+
+    run_dir = RunDirectory(tmp_path / "run")
+    config = {"algo": "td3", "env": "PointEnv", "steps": 100, "seed": 0}
+    run_dir.create(config)
+    recorder = Recorder(config, EvalConfig(), PointEnv(), run_dir, progress=False)
+    recorder.load_state({"curve_rows": [[0, -5.0, 1.0, 0.25]], "wall_time": 0.25})  # steps, mean, std, wall_time
+    row = recorder.curve().iloc[0]
+    assert row["return_mean"] == -5.0 and row["wall_time"] == 0.25 and np.isnan(row["updates"])
+    assert list(run_dir.read_curve().columns) == list(recorder.curve().columns)  # the file is rewritten in the new layout

@@ -129,7 +129,7 @@ class CEMRL:
         if self.td3 is not None:
             self.actor.load_state_dict(self.td3.actor.state_dict())  # mu_0 = the TD3 actor's initialisation
         self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed)
-        self.num_updates = 0
+        self.num_updates = 0  # critic mini-batch updates of the gradient phases so far
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -140,7 +140,7 @@ class CEMRL:
         set_flat_params(self.actor, self.cem.mean)
 
     def state_dict(self) -> dict:
-        state = {"cem": self.cem.state_dict(), "actor": self.actor.state_dict()}
+        state = {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(), "num_updates": self.num_updates}
         if self.td3 is not None:
             state["td3"] = self.td3.state_dict()
         return state
@@ -148,6 +148,7 @@ class CEMRL:
     def load_state_dict(self, state: dict) -> None:
         self.cem.load_state_dict(state["cem"])
         self.actor.load_state_dict(state["actor"])
+        self.num_updates = state.get("num_updates", 0)
         if self.td3 is not None:
             self.td3.load_state_dict(state["td3"])
 
@@ -184,6 +185,8 @@ def cem_rl_loop(algo: CEMRL, ctx) -> None:
         if buffer is not None:
             buffer.load_state_dict(ctx.resume["buffer"])
         log.load_state(ctx.resume["log"])
+        if "num_updates" not in ctx.resume["agent"]:  # a checkpoint from before the count
+            algo.num_updates = sum(r["gradient_steps"] // (cfg.pop_size // 2) for r in log.rows if r["origin"] == "trained")
         set_rng_states(ctx.resume["rng"], rng)
         step, actor_steps = ctx.resume["step"], ctx.resume["actor_steps"]
     else:
@@ -205,6 +208,7 @@ def cem_rl_loop(algo: CEMRL, ctx) -> None:
         gradient_steps = [0] * cfg.pop_size
         if algo.td3 is not None and step > cfg.start_steps and actor_steps > 0:
             gradient_steps = train_half_population(algo.td3, population, buffer, actor_steps, cfg.batch_size)
+            algo.num_updates += (actor_steps // (cfg.pop_size // 2)) * (cfg.pop_size // 2)  # critic steps
         # 3. one episode each (no noise), into the buffer, counted; the budget can cut it short
         seeds = [int(s) for s in rng.integers(2**31, size=cfg.pop_size)]
         fitness, lengths, finished = population_episodes(

@@ -60,12 +60,17 @@ class ERLParams:
         [reference code of CEM-SAC: 1 raised to 2.]
     raise_at : float, default 0.1
         The fraction of the budget after which ``raised_updates_per_step`` applies.
+    raise_after_warmup : bool, default True
+        Measure ``raise_at`` against the steps after the random warm-up, as the reference
+        code does (100k: the raise comes at 10,000 + 0.1 x 90,000 = 19,000 steps); False:
+        against all steps (at 10,000, with the first update: what the library did before).
     elitism : bool, default True
     """
 
     improve_ratio: float = 1.0
     budget_per_actor: int = 5_000
     raise_at: float = 0.1
+    raise_after_warmup: bool = True
     elitism: bool = True
 
 
@@ -135,6 +140,11 @@ class ERL:
         action = self.actor.act_deterministic(obs_t) if isinstance(self.actor, GaussianActor) else self.actor(obs_t)
         return action.numpy()
 
+    @property
+    def num_updates(self) -> int:
+        """The shared agent's gradient updates (critic mini-batches) so far."""
+        return self.agent.num_updates
+
     def sync_mean(self) -> None:
         set_flat_params(self.actor, self.cem.mean)
 
@@ -145,6 +155,14 @@ class ERL:
         self.cem.load_state_dict(state["cem"])
         self.actor.load_state_dict(state["actor"])
         self.agent.load_state_dict(state["agent"])
+
+
+def updates_per_step_at(step: int, cfg: ETD3Config | CEMSACConfig, steps: int) -> int:
+    """updates_per_step, raised to raised_updates_per_step once raise_at of the budget is used
+    (of the steps after the warm-up, with raise_after_warmup: the reference code's schedule)."""
+    warmup = min(cfg.start_steps, steps) if cfg.raise_after_warmup else 0
+    raised = step - warmup >= cfg.raise_at * (steps - warmup)
+    return cfg.raised_updates_per_step if raised else cfg.updates_per_step
 
 
 class BudgetSpent(Exception):
@@ -181,8 +199,7 @@ def erl_loop(erl: ERL, ctx) -> None:
             step += 1
             total, length = total + float(reward), length + 1
             if learn:
-                updates = cfg.raised_updates_per_step if step >= cfg.raise_at * steps else cfg.updates_per_step
-                for _ in range(updates):
+                for _ in range(updates_per_step_at(step, cfg, steps)):
                     check_finite(agent.update(buffer.sample(cfg.batch_size)), step, recorder)
             obs, done = next_obs, terminated or truncated
         return total, length
