@@ -27,6 +27,7 @@ from .plots import curves_over_seeds, plot_learning_curves
 from .rollout import evaluate, run_episode
 from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
+from .source import show_source, source_text
 from .stats import Comparison, compare, load_results
 from .sweep import Outcome, parse_seeds, sweep
 from .train import ALGORITHMS, Policy, Run, load, train, valid_overrides
@@ -47,5 +48,5 @@ __all__ = [
     "ALGORITHMS", "Batch", "CheckpointError", "Comparison", "Outcome", "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
     "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
     "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
-    "make_env", "MuJoCoWarning", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "train", "valid_overrides",
+    "make_env", "MuJoCoWarning", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "show_source", "source_text", "train", "valid_overrides",
 ]

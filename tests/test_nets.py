@@ -5,6 +5,7 @@ import pytest
 import torch
 from scipy import integrate
 
+import erl_lite as erl
 from erl_lite import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
 from erl_lite.nets import tanh_gaussian_log_prob
 
@@ -98,3 +99,11 @@ def test_curves_over_seeds_aligns_steps_and_averages():
     summary = curves_over_seeds([a, b])
     assert summary["steps"].tolist() == [0, 10]
     assert summary["mean"].tolist() == [2.0, 3.0] and summary["std"].tolist() == [1.0, 1.0]
+
+
+def test_show_source_prints_the_librarys_code():
+    text = erl.source_text(erl.SepCEM.ask, erl.SepCEM.weights)
+    assert text.startswith("def ask(self") and "def weights(self" in text
+    assert "```python" in erl.show_source(erl.SepCEM.tell).data
+    with pytest.raises(ValueError, match="no Python source for 3"):
+        erl.source_text(3)
