@@ -29,8 +29,8 @@ from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
 from .source import show_source, source_text
 from .stats import Comparison, compare, load_results
-from .sweep import Outcome, parse_seeds, sweep
-from .train import ALGORITHMS, Policy, Run, load, train, valid_overrides
+from .sweeps import Outcome, parse_seeds, sweep
+from .training import ALGORITHMS, Policy, Run, load, train, valid_overrides
 from .video import render_episode, save_video
 
 SCALES = ("smoke", "book", "paper")

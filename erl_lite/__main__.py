@@ -20,8 +20,8 @@ import typing
 from .rundir import CheckpointError, RunLockedError
 from .session import EvalConfig, NonFiniteLossError
 from .stats import compare
-from .sweep import BACKENDS, sweep
-from .train import ALGORITHMS, config_fields, load, train
+from .sweeps import BACKENDS, sweep
+from .training import ALGORITHMS, config_fields, load, train
 from .video import render_episode, save_video
 
 

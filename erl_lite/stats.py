@@ -29,7 +29,7 @@ from scipy import stats
 
 from .plots import plot_learning_curves
 from .rundir import read_curve_file
-from .train import ALGORITHMS
+from .training import ALGORITHMS
 
 ALPHA = 0.05  # the significance level of the marks in the tables
 

@@ -12,7 +12,7 @@ import pytest
 
 import erl_lite as erl
 from erl_lite.rundir import RunDirectory, RunLockedError
-from erl_lite.sweep import plan
+from erl_lite.sweeps import plan
 
 COLUMNS = ["steps", "return_mean", "return_std"]
 TINY = {"start_steps": 100, "eval_every": 200, "eval_episodes": 2, "hidden_sizes": (32, 32), "batch_size": 64}

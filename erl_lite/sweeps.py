@@ -40,7 +40,7 @@ from typing import Any
 
 from .envs import check_env_id
 from .rundir import RunDirectory
-from .train import ALGORITHMS, build_configs, valid_overrides
+from .training import ALGORITHMS, build_configs, valid_overrides
 
 BACKENDS = ("local", "ray")
 
@@ -217,7 +217,7 @@ def execute(spec: RunSpec) -> Outcome:
     """Train one run in this process with one torch thread; every error becomes a failed Outcome."""
     import torch
 
-    from .train import train
+    from .training import train
 
     torch.set_num_threads(1)
     started = time.perf_counter()
