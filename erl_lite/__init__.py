@@ -22,11 +22,12 @@ from .agents.td3 import TD3, TD3Config
 from .buffer import Batch, ReplayBuffer
 from .cem import SepCEM
 from .envs import TASKS, MuJoCoWarning, Task, make_env
+from .hyperparameters import hyperparameters
 from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
 from .plots import curves_over_seeds, plot_learning_curves
 from .rollout import evaluate, run_episode
-from .rundir import CheckpointError, RunLockedError
-from .session import EvalConfig, NonFiniteLossError
+from .rundir import CheckpointError, RunLockedError, RunWriteError
+from .session import EvalConfig, NonFiniteEnvError, NonFiniteError, NonFiniteLossError
 from .source import show_source, source_text
 from .stats import Comparison, compare, load_results
 from .sweeps import Outcome, parse_seeds, sweep
@@ -45,8 +46,8 @@ def scale() -> str:
 
 
 __all__ = [
-    "ALGORITHMS", "Batch", "CheckpointError", "Comparison", "Outcome", "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
-    "GaussianActor", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
+    "ALGORITHMS", "Batch", "CheckpointError", "RunWriteError", "Comparison", "Outcome", "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
+    "GaussianActor", "NonFiniteEnvError", "NonFiniteError", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
     "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
-    "make_env", "MuJoCoWarning", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "show_source", "source_text", "train", "valid_overrides",
+    "make_env", "MuJoCoWarning", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "hyperparameters", "show_source", "source_text", "train", "valid_overrides",
 ]

@@ -17,8 +17,8 @@ import argparse
 import sys
 import typing
 
-from .rundir import CheckpointError, RunLockedError
-from .session import EvalConfig, NonFiniteLossError
+from .rundir import CheckpointError, RunLockedError, RunWriteError
+from .session import EvalConfig, NonFiniteError
 from .stats import compare
 from .sweeps import BACKENDS, sweep
 from .training import ALGORITHMS, config_fields, load, train
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--label", default=None, help="the method's name in compare's tables and the run directories' names "
                      "(one algorithm), e.g. td3-3updates for TD3 with --updates-per-step 3")
-    group = run.add_argument_group("hyperparameters (defaults: ALGORITHMS.md; see each agent's docstring)")
+    group = run.add_argument_group("hyperparameters (defaults, ranges and meanings: the book's appendix \"Algorithms and hyperparameters\", or erl.hyperparameters(ALGO))")
     for name, annotation in hyperparameter_flags().items():
         add_flag(group, name, annotation)
     compare = commands.add_parser("compare", help="final performance, t-tests and IQM of the runs under directories")
@@ -123,9 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (NonFiniteLossError, CheckpointError, RunLockedError) as err:
+    except (NonFiniteError, CheckpointError, RunLockedError, RunWriteError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("interrupted: every run keeps its last checkpoint; run the same command again to resume", file=sys.stderr)
+        return 130
     print(f"{args.algo} on {args.env}, seed {args.seed}: run directory {run.out}")
     print(run.curve.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
     updates = run.curve["updates"].iloc[-1]

@@ -65,14 +65,16 @@ class SepCEM:
         mean = np.asarray(mean, dtype=np.float64)
         if mean.ndim != 1 or mean.size == 0:
             raise ValueError(f"mean must be a non-empty vector, got shape {mean.shape}")
-        if pop_size < 2:
-            raise ValueError(f"pop_size must be at least 2, got {pop_size}")
+        if not np.all(np.isfinite(mean)):
+            raise ValueError("mean must be finite: it holds NaN or infinite values")
+        if isinstance(pop_size, bool) or not float(pop_size).is_integer() or pop_size < 2:
+            raise ValueError(f"pop_size must be an integer of at least 2, got {pop_size!r}")
         if antithetic and pop_size % 2:
             raise ValueError(f"antithetic sampling needs an even pop_size, got {pop_size}")
         n_elite = pop_size // 2 if n_elite is None else n_elite
         if not 1 <= n_elite <= pop_size:
             raise ValueError(f"n_elite must be between 1 and pop_size ({pop_size}), got {n_elite}")
-        if sigma_init <= 0 or extra_var < 0 or extra_var_limit < 0 or not 0 <= extra_var_decay <= 1:
+        if not (sigma_init > 0 and extra_var >= 0 and extra_var_limit >= 0 and 0 <= extra_var_decay <= 1):  # NaN fails too
             raise ValueError("sigma_init must be > 0, extra_var and extra_var_limit >= 0, extra_var_decay in [0, 1]")
         self._mean = mean.copy()
         self._var = np.full(mean.size, float(sigma_init))

@@ -1,6 +1,6 @@
 """Environments: a Gymnasium env with actions rescaled to [-1, 1], and the book's task table.
 
-Every agent in the library sees actions in [-1, 1] (ALGORITHMS.md, Notation); the
+Every agent in the library sees actions in [-1, 1]; the
 original bounds are kept so that a trained policy can act in the env's own action space.
 """
 

@@ -1,14 +1,17 @@
-"""The training loops of the gradient agents: off-policy (DDPG, TD3, SAC) and on-policy (REINFORCE)."""
+"""The training loops of the gradient agents: off-policy (DDPG, TD3, SAC) and on-policy (REINFORCE).
+
+Each loop shows its algorithm only; the step counter, the random stream, the evaluations and
+the checkpoints belong to the run's ``TrainingState`` (``session.py``).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .buffer import ReplayBuffer
-from .session import Context, check_finite, episode_seed, rng_states, set_rng_states
+from .session import TrainingState, deterministic
 
 
-def off_policy_loop(agent, ctx: Context) -> None:
+def off_policy_loop(agent, run: TrainingState) -> None:
     """The loop of DDPG, TD3 and SAC (thesis Algorithm 1, CEC Algorithm 1):
 
         for t = 1 .. steps:
@@ -17,84 +20,64 @@ def off_policy_loop(agent, ctx: Context) -> None:
             if t > start_steps: updates_per_step times: agent.update(sample of D)
             evaluate every eval_every steps (not counted, not buffered)
     """
-    env, cfg, recorder, steps, loop_rng, resume = ctx.env, ctx.cfg, ctx.recorder, ctx.steps, ctx.rng, ctx.resume
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    buffer = ReplayBuffer(obs_dim, act_dim, capacity=min(cfg.buffer_size, steps), seed=int(loop_rng.integers(2**31)))
-    step = 0
-    if resume is not None:
-        agent.load_state_dict(resume["agent"])
-        buffer.load_state_dict(resume["buffer"])
-        set_rng_states(resume["rng"], loop_rng)
-        step = resume["step"]
-
-    def act_deterministic(o):
-        return agent.act(o, explore=False)
-
-    def checkpoint():
-        recorder.save_checkpoint({"step": step, "agent": agent.state_dict(), "buffer": buffer.state_dict(), "rng": rng_states(loop_rng)})
-
-    if step == 0:
-        recorder.maybe_evaluate(step, act_deterministic)
-    obs, _ = env.reset(seed=episode_seed(loop_rng))
-    while step < steps:
-        if step < cfg.start_steps:
-            action = loop_rng.uniform(-1.0, 1.0, size=act_dim).astype(np.float32)
+    cfg = run.cfg
+    buffer = run.new_buffer()
+    run.track(agent=agent, buffer=buffer)
+    act = deterministic(agent)
+    if not run.resumed:
+        run.evaluate(act)
+    obs = run.reset_env()
+    while run.step < run.steps:
+        if run.step < cfg.start_steps:
+            action = run.random_action()
         else:
             action = agent.act(obs, explore=True)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
+        next_obs, reward, terminated, truncated = run.env_step(action)
         buffer.add(obs, action, reward, next_obs, terminated)
         obs = next_obs
-        step += 1
-        if step > cfg.start_steps:
+        if run.step > cfg.start_steps:
             for _ in range(cfg.updates_per_step):
-                check_finite(agent.update(buffer.sample(cfg.batch_size)), step, recorder)
-        recorder.maybe_evaluate(step, act_deterministic)
+                run.check(agent.update(buffer.sample(cfg.batch_size)))
+        run.maybe_evaluate(act)
         if terminated or truncated:
-            recorder.progress(step)
-            if recorder.checkpoint_pending and step < steps:
-                checkpoint()
-            obs, _ = env.reset(seed=episode_seed(loop_rng))
-    recorder.finish_curve(step, act_deterministic)
-    recorder.progress(step)
-    checkpoint()
+            run.checkpoint_if_due()
+            obs = run.reset_env()
+    run.finish(act)
 
 
-def on_policy_loop(agent, ctx: Context) -> None:
-    """The loop of REINFORCE: collect whole episodes until a batch of ``batch_size`` steps,
-    update, discard the batch. An episode cut by the end of the budget counts as truncated."""
-    env, cfg, recorder, steps, loop_rng, resume = ctx.env, ctx.cfg, ctx.recorder, ctx.steps, ctx.rng, ctx.resume
-    step = 0
-    if resume is not None:
-        agent.load_state_dict(resume["agent"])
-        set_rng_states(resume["rng"], loop_rng)
-        step = resume["step"]
+def on_policy_loop(agent, run: TrainingState) -> None:
+    """The loop of REINFORCE (Williams 1992):
 
-    def act_deterministic(o):
-        return agent.act(o, explore=False)
+        repeat until the budget is spent:
+            collect whole episodes with the current policy until batch_size steps
+            agent.update(episodes): one gradient step on the batch, then discard it
+            evaluate every eval_every steps (not counted)
 
-    if step == 0:
-        recorder.maybe_evaluate(step, act_deterministic)
-    while step < steps:
+    An episode cut short by the end of the budget counts as truncated (it bootstraps).
+    """
+    cfg = run.cfg
+    run.track(agent=agent)
+    act = deterministic(agent)
+    if not run.resumed:
+        run.evaluate(act)
+    while run.step < run.steps:
         episodes, batch_steps = [], 0
-        while batch_steps < cfg.batch_size and step < steps:
-            obs, _ = env.reset(seed=episode_seed(loop_rng))
+        while batch_steps < cfg.batch_size and run.step < run.steps:
+            obs = run.reset_env()
             observations, actions, rewards = [], [], []
             terminated = truncated = False
-            while not (terminated or truncated) and step < steps:
+            while not (terminated or truncated) and run.step < run.steps:
                 action = agent.act(obs, explore=True)
-                next_obs, reward, terminated, truncated, _ = env.step(np.clip(action, -1.0, 1.0))
+                next_obs, reward, terminated, truncated = run.env_step(np.clip(action, -1.0, 1.0))
                 observations.append(obs)
                 actions.append(action)
                 rewards.append(reward)
                 obs = next_obs
-                step += 1
-                recorder.maybe_evaluate(step, act_deterministic)
+                run.maybe_evaluate(act)
             bootstrap = 0.0 if terminated else agent.state_value(obs)
-            episodes.append({"obs": np.array(observations), "action": np.array(actions), "reward": np.array(rewards), "bootstrap": bootstrap})
+            episodes.append({"obs": np.array(observations), "action": np.array(actions),
+                             "reward": np.array(rewards), "bootstrap": bootstrap})
             batch_steps += len(rewards)
-            recorder.progress(step)
-        check_finite(agent.update(episodes), step, recorder)
-        if recorder.checkpoint_pending and step < steps:
-            recorder.save_checkpoint({"step": step, "agent": agent.state_dict(), "rng": rng_states(loop_rng)})
-    recorder.finish_curve(step, act_deterministic)
-    recorder.save_checkpoint({"step": step, "agent": agent.state_dict(), "rng": rng_states(loop_rng)})
+        run.check(agent.update(episodes))
+        run.checkpoint_if_due()
+    run.finish(act)

@@ -8,8 +8,11 @@ directory that holds another run's config is refused, and checkpoints load with
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import fcntl
+import hashlib
+import io
 import json
 import os
 from pathlib import Path
@@ -17,13 +20,16 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-CHECKPOINT_FORMAT = "erl_lite-checkpoint-v1"
+CHECKPOINT_FORMAT = "erl_lite-checkpoint-v2"  # v2: the run's parts under "parts"
+OLD_CHECKPOINT_FORMATS = ("erl_lite-checkpoint-v1",)  # v1: the parts at the top level
 POLICY_FORMAT = "erl_lite-policy-v1"
 CURVE_COLUMNS = ["steps", "return_mean", "return_std", "length_mean", "updates", "wall_time"]
 #: the columns of curve.csv before episode lengths and update counts were recorded
 LEGACY_CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
 #: hyperparameters added later, with the value that reproduces what a run made before them did
 LEGACY_CONFIG_VALUES = {"raise_after_warmup": False}
+#: hyperparameters a kind of run used to record and no longer has (eTD3 and CEM-SAC never used parallel_eval)
+LEGACY_REMOVED = {"parallel_eval"}
 
 
 class CheckpointError(RuntimeError):
@@ -32,6 +38,26 @@ class CheckpointError(RuntimeError):
 
 class RunLockedError(RuntimeError):
     """Another process is training into the same run directory."""
+
+
+class RunWriteError(RuntimeError):
+    """A file of the run directory could not be written (read-only, disk full, ...); what was
+    written before is intact, so the same command resumes once the cause is fixed."""
+
+
+@contextlib.contextmanager
+def writing(path: Path):
+    """Turn an OSError while writing ``path`` into a RunWriteError that names it."""
+    try:
+        yield
+    except OSError as err:
+        raise RunWriteError(
+            f"cannot write {path}: {err.strerror or err}; what the run wrote before is intact: "
+            "fix the cause (free space, a writable --out) and run the same command again"
+        ) from None
+
+
+FINISHED, RESUME, FRESH = "finished", "resume", "fresh"
 
 
 def to_json(config: dict) -> dict:
@@ -86,8 +112,9 @@ class RunDirectory:
 
     def lock(self) -> None:
         """Hold the directory for this process (released when it ends, even by SIGKILL)."""
-        self.path.mkdir(parents=True, exist_ok=True)
-        handle = open(self.lock_path, "a+")
+        with writing(self.lock_path):
+            self.path.mkdir(parents=True, exist_ok=True)
+            handle = open(self.lock_path, "a+")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -107,8 +134,47 @@ class RunDirectory:
             self._lock_file.close()
             self._lock_file = None
 
+    def open(self, config: dict) -> str:
+        """Check that the directory holds this run (or none), hold it for this process, and say
+        what to do: FINISHED (load it), RESUME (from checkpoint.pt) or FRESH (start; the
+        directory is then laid out anew)."""
+        self.check_config(config)
+        self.lock()
+        if self.is_done() and self.policy_path.exists():
+            self.check_finished_curve(config)
+            return FINISHED
+        self.create(config)
+        if self.has_checkpoint():
+            return RESUME
+        self.start_fresh()
+        return FRESH
+
+    def check_finished_curve(self, config: dict) -> None:
+        """A finished run's curve must reach its budget; a damaged one is rewritten from the
+        final checkpoint where there is one, else refused."""
+        problem = None
+        try:
+            curve = read_curve_file(self.curve_path)
+            if curve.empty or curve["steps"].max() != config["steps"]:
+                last = "no evaluation" if curve.empty else f"step {int(curve['steps'].max()):,}"
+                problem = f"ends at {last}, not at the budget {config['steps']:,}"
+        except (OSError, ValueError) as err:
+            problem = f"cannot be read ({type(err).__name__}: {err})"
+        if problem is None:
+            return
+        if self.has_checkpoint():
+            state = load_trusted(self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS)
+            if state.get("step") == config["steps"]:
+                self.truncate_curve(recorded_rows(state["recorder"]["curve_rows"]))
+                return
+        raise CheckpointError(
+            f"{self.curve_path} of this finished run {problem}; it was damaged after the run. "
+            "Restore it (e.g. from version control), or delete the directory to run it again"
+        )
+
     def create(self, config: dict) -> None:
-        self.path.mkdir(parents=True, exist_ok=True)
+        with writing(self.path):
+            self.path.mkdir(parents=True, exist_ok=True)
         if not self.config_path.exists():
             atomic_write_text(self.config_path, json.dumps(to_json(config), indent=2) + "\n")
         if not self.curve_path.exists():
@@ -122,7 +188,7 @@ class RunDirectory:
 
     # -- the learning curve -------------------------------------------------------------
     def append_curve_row(self, row: dict) -> None:
-        with open(self.curve_path, "a", newline="") as f:
+        with writing(self.curve_path), open(self.curve_path, "a", newline="") as f:
             csv.writer(f).writerow([row[c] for c in CURVE_COLUMNS])
             f.flush()
             os.fsync(f.fileno())
@@ -140,12 +206,31 @@ class RunDirectory:
     def save_checkpoint(self, state: dict) -> None:
         atomic_torch_save({"format": CHECKPOINT_FORMAT, **state}, self.checkpoint_path)
 
-    def load_checkpoint(self, algo: str) -> dict:
-        state = load_trusted(self.checkpoint_path, CHECKPOINT_FORMAT)
+    def load_checkpoint(self, algo: str, config: dict | None = None) -> dict:
+        """The checkpoint, checked against the run: its algorithm, its keys, its configuration
+        (everything but the budget must equal config.json's) and its step (within the budget)."""
+        state = load_trusted(self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS)
+        if state["format"] == "erl_lite-checkpoint-v1":
+            state["parts"] = {name: state.pop(name) for name in ("agent", "buffer", "log") if name in state}
+        missing = [key for key in ("algo", "config", "recorder", "step", "rng", "parts") if key not in state]
+        if missing:
+            raise CheckpointError(f"{self.checkpoint_path} lacks {', '.join(missing)}: it is incomplete; "
+                                  "move it away to start the run afresh")
         if state.get("algo") != algo:
             raise CheckpointError(
                 f"{self.checkpoint_path} is a checkpoint of {state.get('algo')!r}, not of {algo!r}"
             )
+        if config is not None:
+            saved = with_legacy_values({k: v for k, v in to_json(state["config"]).items() if k != "steps"}, config)
+            wanted = {k: v for k, v in to_json(config).items() if k != "steps"}
+            if saved != wanted:
+                diff = [f"{k}: checkpoint {saved.get(k)!r}, config.json {wanted.get(k)!r}"
+                        for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
+                raise CheckpointError(f"{self.checkpoint_path} belongs to another configuration ({'; '.join(diff)}); "
+                                      "move it away to start the run afresh")
+            if not 0 < state["step"] <= config["steps"]:
+                raise CheckpointError(f"{self.checkpoint_path} is at step {state['step']:,}, beyond the budget of "
+                                      f"{config['steps']:,}; move it away to start the run afresh")
         return state
 
     def save_policy(self, state: dict) -> None:
@@ -158,16 +243,25 @@ class RunDirectory:
 def with_legacy_values(saved: dict, wanted: dict) -> dict:
     """``saved`` with the hyperparameters it predates filled in as the run had them."""
     missing = {k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in wanted and k not in saved}
-    return {**saved, **missing}
+    return {k: v for k, v in {**saved, **missing}.items() if k in wanted or k not in LEGACY_REMOVED}
 
 
 def read_curve_file(path: Path) -> pd.DataFrame:
     """A curve.csv, new or old, with the columns of CURVE_COLUMNS."""
-    curve = pd.read_csv(path)
+    try:
+        curve = pd.read_csv(path)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} is not a learning curve ({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
+    missing = [c for c in LEGACY_CURVE_COLUMNS if c not in curve.columns]
+    if missing:
+        raise ValueError(f"{path} is not a learning curve: it lacks the column(s) {', '.join(missing)} "
+                         f"(found {', '.join(map(str, curve.columns)) or 'none'})")
+    if not all(pd.api.types.is_numeric_dtype(curve[c]) for c in LEGACY_CURVE_COLUMNS):
+        raise ValueError(f"{path} is not a learning curve: its columns {', '.join(LEGACY_CURVE_COLUMNS)} are not all numbers")
     return curve.reindex(columns=CURVE_COLUMNS)
 
 
-def load_trusted(path: Path, expected_format: str) -> dict:
+def load_trusted(path: Path, expected_format: str, accepted: tuple[str, ...] = ()) -> dict:
     """torch.load with ``weights_only=True``, with a clear error for a corrupt or foreign file."""
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
@@ -176,19 +270,45 @@ def load_trusted(path: Path, expected_format: str) -> dict:
             f"{path} cannot be read as an erl_lite file ({type(err).__name__}: {str(err)[:200]}); "
             "it is corrupt or was not written by erl_lite. Move it away to start the run afresh."
         ) from err
-    if not isinstance(state, dict) or state.get("format") != expected_format:
+    if isinstance(state, dict) and "payload" in state and "sha256" in state:  # sealed: check, then open
+        payload = state["payload"].numpy().tobytes()
+        if hashlib.sha256(payload).hexdigest() != state["sha256"]:
+            raise CheckpointError(f"{path} is corrupt (its checksum does not match its bytes); "
+                                  "move it away to start the run afresh")
+        state = torch.load(io.BytesIO(payload), weights_only=True, map_location="cpu")
+    if not isinstance(state, dict) or state.get("format") not in (expected_format, *accepted):
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(f"{path} is not an {expected_format} file (found format {found!r})")
     return state
 
 
-def atomic_torch_save(obj, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+def atomic_torch_save(obj: dict, path: Path) -> None:
+    """Write ``obj`` to ``path`` through a temporary file and a rename, with a SHA-256 of its
+    bytes inside: {"format", "sha256", "payload"}. A failed write leaves ``path`` as it was."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    payload = buffer.getvalue()
+    sealed = {"format": obj["format"], "sha256": hashlib.sha256(payload).hexdigest(),
+              "payload": torch.frombuffer(bytearray(payload), dtype=torch.uint8)}
+    atomic_write(path, lambda tmp: torch.save(sealed, tmp))
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def atomic_write(path: Path, write) -> None:
+    """``write(tmp)``, then rename tmp to ``path``; on failure tmp is removed and ``path`` kept."""
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    try:
+        with writing(path):
+            write(tmp)
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def recorded_rows(curve_rows: list) -> list[dict]:
+    """A checkpoint's curve rows as dicts of CURVE_COLUMNS (older checkpoints had four columns)."""
+    columns = {len(CURVE_COLUMNS): CURVE_COLUMNS, len(LEGACY_CURVE_COLUMNS): LEGACY_CURVE_COLUMNS}
+    return [{c: float("nan") for c in CURVE_COLUMNS} | dict(zip(columns[len(r)], r, strict=True)) for r in curve_rows]

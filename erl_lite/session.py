@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -14,15 +14,17 @@ import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
+from .agents.base import Validated
+from .buffer import ReplayBuffer
 from .rollout import evaluate_episodes
-from .rundir import CURVE_COLUMNS, LEGACY_CURVE_COLUMNS, RunDirectory
+from .rundir import CURVE_COLUMNS, CheckpointError, RunDirectory, recorded_rows
 
 LOSS_LOG_EVERY = 1_000  # environment steps between two TensorBoard loss records
 
 
 @dataclass
-class EvalConfig:
-    """The evaluation schedule (ALGORITHMS.md, evaluation protocol).
+class EvalConfig(Validated):
+    """The evaluation schedule (the thesis' evaluation protocol).
 
     Attributes
     ----------
@@ -35,13 +37,23 @@ class EvalConfig:
     eval_every: int = 5_000
     eval_episodes: int = 10
 
+    valid: ClassVar[dict[str, str]] = {"eval_every": "[1, inf)", "eval_episodes": "[1, inf)"}
 
-class NonFiniteLossError(RuntimeError):
-    """A loss became NaN or infinite; the run stopped at ``step`` and its last checkpoint is kept."""
+
+class NonFiniteError(RuntimeError):
+    """A run stopped at ``step`` on a NaN or infinity; its last checkpoint is kept."""
 
     def __init__(self, message: str, step: int):
         super().__init__(message)
         self.step = step
+
+
+class NonFiniteLossError(NonFiniteError):
+    """A loss (or a fitness) became NaN or infinite at ``step``."""
+
+
+class NonFiniteEnvError(NonFiniteError):
+    """The environment returned a NaN or infinite observation or reward at ``step``."""
 
 
 class Recorder:
@@ -128,8 +140,7 @@ class Recorder:
         return {"curve_rows": [[r[c] for c in CURVE_COLUMNS] for r in self.rows], "wall_time": self.elapsed()}
 
     def load_state(self, state: dict) -> None:
-        columns = {len(CURVE_COLUMNS): CURVE_COLUMNS, len(LEGACY_CURVE_COLUMNS): LEGACY_CURVE_COLUMNS}
-        self.rows = [{c: float("nan") for c in CURVE_COLUMNS} | dict(zip(columns[len(r)], r, strict=True)) for r in state["curve_rows"]]
+        self.rows = recorded_rows(state["curve_rows"])
         self.wall_time = state["wall_time"]
         self._started = time.perf_counter()
         if self.run_dir is not None:
@@ -180,14 +191,124 @@ def episode_seed(loop_rng: np.random.Generator) -> int:
     return int(loop_rng.integers(2**31))
 
 
-@dataclass
-class Context:
-    """What a training loop works with."""
+class TrainingState:
+    """The plumbing of one run, so that a training loop shows only its algorithm.
 
-    env: gym.Env  # the training env (actions in [-1, 1])
-    new_env: Callable[[], gym.Env]  # another env of the same task (to run a population side by side)
-    cfg: Any  # the agent's hyperparameters
-    recorder: Recorder
-    steps: int  # the budget
-    rng: np.random.Generator  # the loop's random stream (env seeds, random actions)
-    resume: dict | None  # the checkpoint to continue from
+    It owns the environment-step counter ``step``, the loop's random stream, the named parts
+    of the run (agent, replay buffer, generation log: anything with ``state_dict`` and
+    ``load_state_dict``), the evaluation schedule and the checkpoints. A loop builds its
+    parts, hands them over once with ``track`` (which, for a resumed run, restores them,
+    the counter and the random stream from the checkpoint), and then only calls
+    ``env_step``, ``evaluate`` / ``maybe_evaluate``, ``checkpoint_if_due`` and ``finish``.
+    """
+
+    def __init__(self, env: gym.Env, new_env: Callable[[], gym.Env], cfg: Any, recorder: Recorder, steps: int,
+                 rng: np.random.Generator, resume: dict | None = None):
+        self.env = env  # the training env (actions in [-1, 1])
+        self.new_env = new_env  # another env of the same task (to run a population side by side)
+        self.cfg = cfg  # the agent's hyperparameters
+        self.recorder = recorder
+        self.steps = steps  # the budget
+        self.rng = rng  # env seeds, random actions
+        self.resume = resume
+        self.step = 0
+        self.parts: dict[str, Any] = {}
+        self.obs_dim, self.act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+
+    @property
+    def resumed(self) -> bool:
+        return self.resume is not None
+
+    def new_buffer(self) -> ReplayBuffer:
+        """The run's replay buffer: capacity buffer_size (at most the budget), seeded from the loop's stream."""
+        capacity = min(self.cfg.buffer_size, self.steps)
+        return ReplayBuffer(self.obs_dim, self.act_dim, capacity, seed=int(self.rng.integers(2**31)))
+
+    def track(self, **parts: Any) -> None:
+        """The parts a checkpoint holds; a resumed run gets them back now, with its step and random stream."""
+        self.parts = parts
+        if self.resume is None:
+            return
+        for name, part in parts.items():
+            try:
+                part.load_state_dict(self.resume["parts"][name])
+            except (KeyError, RuntimeError, ValueError, TypeError) as err:
+                where = self.recorder.run_dir.checkpoint_path if self.recorder.run_dir else "the checkpoint"
+                raise CheckpointError(f"{where} does not fit this run: its {name} cannot be restored "
+                                      f"({type(err).__name__}: {str(err).splitlines()[0][:300]}); "
+                                      "move it away to start the run afresh") from None
+        set_rng_states(self.resume["rng"], self.rng)
+        self.step = self.resume["step"]
+
+    # -- the environment --------------------------------------------------------------------
+    def reset_env(self) -> np.ndarray:
+        """A new training episode (its start state drawn from the loop's stream)."""
+        return self.env.reset(seed=episode_seed(self.rng))[0]
+
+    def random_action(self) -> np.ndarray:
+        """A uniformly random action in [-1, 1] (the warm-up's)."""
+        return self.rng.uniform(-1.0, 1.0, size=self.act_dim).astype(np.float32)
+
+    def random_warmup(self, buffer: ReplayBuffer, warmup_steps: int) -> None:
+        """``warmup_steps`` uniformly random actions (at most the budget), their transitions into ``buffer``."""
+        obs = self.reset_env() if warmup_steps > 0 else None
+        while self.step < min(warmup_steps, self.steps):
+            action = self.random_action()
+            next_obs, reward, terminated, truncated = self.env_step(action)
+            buffer.add(obs, action, reward, next_obs, terminated)
+            obs = self.reset_env() if terminated or truncated else next_obs
+        self.recorder.progress(self.step)
+
+    def env_step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool]:
+        """One counted environment step: (s', r, terminated, truncated); a NaN stops the run here."""
+        next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        self.step += 1
+        check_env_output(next_obs, reward, self.step, self.recorder)
+        return next_obs, reward, terminated, truncated
+
+    # -- learning, evaluation and checkpoints ----------------------------------------------
+    def check(self, losses: dict[str, torch.Tensor]) -> None:
+        """Stop the run if a loss is NaN or infinite (and log the losses)."""
+        check_finite(losses, self.step, self.recorder)
+
+    def evaluate(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
+        """A learning-curve point now (not counted, not buffered)."""
+        self.recorder.evaluate(self.step, act)
+        self.recorder.progress(self.step)
+
+    def maybe_evaluate(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
+        """A learning-curve point if one is scheduled (every eval_every steps)."""
+        self.recorder.maybe_evaluate(self.step, act)
+
+    def checkpoint(self) -> None:
+        self.recorder.save_checkpoint({
+            "step": self.step, "rng": rng_states(self.rng),
+            "parts": {name: part.state_dict() for name, part in self.parts.items()},
+        })
+
+    def checkpoint_if_due(self) -> None:
+        """At a safe point (an episode boundary): a checkpoint if an evaluation came since the last one."""
+        self.recorder.progress(self.step)
+        if self.recorder.checkpoint_pending and self.step < self.steps:
+            self.checkpoint()
+
+    def finish(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
+        """The final evaluation at the end of the budget (unless one was just made) and the last checkpoint."""
+        self.recorder.finish_curve(self.step, act)
+        self.recorder.progress(self.step)
+        self.checkpoint()
+
+
+def check_env_output(obs: np.ndarray, reward: float, step: int, recorder: Recorder) -> None:
+    """Stop the run with NonFiniteEnvError at the step where the env returned a NaN or infinity."""
+    if np.isfinite(reward) and np.all(np.isfinite(obs)):
+        return
+    what = f"reward {reward}" if not np.isfinite(reward) else "observation with " + ", ".join(
+        f"{v}" for v in sorted({str(x) for x in np.asarray(obs)[~np.isfinite(obs)]}))
+    where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""
+    raise NonFiniteEnvError(f"the environment returned a non-finite {what} at environment step {step}; the run stopped{where}", step)
+
+
+def deterministic(agent) -> Callable[[np.ndarray], np.ndarray]:
+    """The agent's deterministic action: what an evaluation runs."""
+    return lambda obs: agent.act(obs, explore=False)

@@ -55,7 +55,13 @@ def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
         curve_path = run_dir / "curve.csv"
         if not curve_path.exists():
             continue
-        config = json.loads(config_path.read_text())
+        try:
+            config = json.loads(config_path.read_text())
+            missing = [k for k in ("algo", "env", "seed", "steps") if k not in config]
+            if missing:
+                raise ValueError(f"it lacks {', '.join(missing)}")
+        except (ValueError, UnicodeDecodeError) as err:
+            raise ValueError(f"{config_path} is not a run's configuration ({err}); repair or remove that run directory") from None
         curve = read_curve_file(curve_path)
         if curve.empty:
             continue
@@ -79,9 +85,12 @@ def final_performance(results: pd.DataFrame, budget: int) -> tuple[pd.DataFrame,
     rows, incomplete = [], []
     for run, curve in results.groupby("run", sort=True):
         first = curve.iloc[0]
-        reached = curve["steps"].max() >= budget or (first["finished"] and first["budget"] >= budget)
-        if not reached:
-            incomplete.append(f"{Path(run).name} (at {curve['steps'].max()} of {budget} steps)")
+        last_step = int(curve["steps"].max())
+        if first["finished"] and last_step != first["budget"]:  # a finished run's curve ends at its budget
+            incomplete.append(f"{Path(run).name} (finished, but its curve.csv ends at step {last_step} of {first['budget']}: damaged)")
+            continue
+        if last_step < budget:
+            incomplete.append(f"{Path(run).name} (at {last_step} of {budget} steps)")
             continue
         before = curve[curve["steps"] <= budget].sort_values("steps")
         last = before.iloc[-1]

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import re
 import typing
 from collections.abc import Callable
@@ -38,18 +37,29 @@ from .envs import TASKS, EnvSpec, env_name, make_env, to_env_action
 from .hybrids.cem_rl import CEMRL, CEMConfig, CEMTD3Config, cem_rl_loop
 from .hybrids.erl import ERL, CEMSACConfig, ETD3Config, erl_loop
 from .loops import off_policy_loop, on_policy_loop
-from .rundir import POLICY_FORMAT, RunDirectory, load_trusted, to_json
-from .session import Context, EvalConfig, Recorder, derive_seeds
+from .rundir import (
+    FINISHED,
+    LEGACY_CONFIG_VALUES,
+    LEGACY_REMOVED,
+    POLICY_FORMAT,
+    RESUME,
+    CheckpointError,
+    RunDirectory,
+    load_trusted,
+    to_json,
+)
+from .session import EvalConfig, Recorder, TrainingState, derive_seeds
 
 
 @dataclass(frozen=True)
 class Algorithm:
     """An entry of the algorithm table: the agent, its hyperparameters and its training loop."""
 
-    agent: type
+    agent: type  # an erl_lite.agents.base.Agent
     config: type
     loop: Callable
     per_generation: bool = False  # a hybrid: one curve point per generation, no eval_every
+    inner: type | None = None  # a hybrid's gradient agent (a GradientAgent), None for plain CEM
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -58,9 +68,9 @@ ALGORITHMS: dict[str, Algorithm] = {
     "td3": Algorithm(TD3, TD3Config, off_policy_loop),
     "sac": Algorithm(SAC, SACConfig, off_policy_loop),
     "cem": Algorithm(CEMRL, CEMConfig, cem_rl_loop, per_generation=True),
-    "cem-td3": Algorithm(CEMRL, CEMTD3Config, cem_rl_loop, per_generation=True),
-    "etd3": Algorithm(ERL, ETD3Config, erl_loop, per_generation=True),
-    "cem-sac": Algorithm(ERL, CEMSACConfig, erl_loop, per_generation=True),
+    "cem-td3": Algorithm(CEMRL, CEMTD3Config, cem_rl_loop, per_generation=True, inner=TD3),
+    "etd3": Algorithm(ERL, ETD3Config, erl_loop, per_generation=True, inner=TD3),
+    "cem-sac": Algorithm(ERL, CEMSACConfig, erl_loop, per_generation=True, inner=SAC),
 }
 
 
@@ -179,6 +189,9 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps <= 0:
         raise ValueError(f"steps must be a positive integer (the environment-step budget), got {steps!r}")
+    if steps > MAX_STEPS:
+        raise ValueError(f"steps must be at most {MAX_STEPS:,} (the thesis' protocol is 1,000,000; a run of {steps:,} "
+                         f"steps would take years on one core), got {steps:,}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     spec = ALGORITHMS[algo]
@@ -191,10 +204,6 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         )
     agent_kwargs = {k: coerce(k, v, agent_fields[k]) for k, v in overrides.items() if k in agent_fields}
     eval_kwargs = {k: coerce(k, v, evaluation_fields[k]) for k, v in overrides.items() if k in evaluation_fields}
-    for name, value in {**agent_kwargs, **eval_kwargs}.items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and name not in SIGNED:
-            if not math.isfinite(value) or value < 0 or (value == 0 and name not in ZERO_ALLOWED):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
     # the small tasks of the book bring their own warm-up and learning rate (erl_lite.TASKS)
     task = TASKS.get(env) if isinstance(env, str) else None
     if "start_steps" in agent_fields and agent_kwargs.get("start_steps") is None:
@@ -208,7 +217,10 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         agent_config = spec.config(**agent_kwargs)
     except ValueError as err:
         raise ValueError(f"{algo}: {err}") from None
-    eval_config = EvalConfig(**eval_kwargs)
+    try:
+        eval_config = EvalConfig(**eval_kwargs)
+    except ValueError as err:
+        raise ValueError(f"{algo}: {err}") from None
     record = {
         "algo": algo,
         **({"label": label} if label is not None else {}),
@@ -221,6 +233,10 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
     return agent_config, eval_config, to_json(record)
 
 
+#: the largest budget train accepts: 1,000 times the thesis' protocol
+MAX_STEPS = 10**9
+
+
 def check_label(label: str | None) -> None:
     """A method label names run directories and table columns: letters, digits, '.', '_', '-'."""
     if label is None:
@@ -229,18 +245,15 @@ def check_label(label: str | None) -> None:
         raise ValueError(f"label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got {label!r}")
 
 
-#: hyperparameters for which 0 is meaningful, and those that may be negative
-ZERO_ALLOWED = {"start_steps", "gamma", "tau", "exploration_noise", "policy_noise", "noise_clip"}  # alpha = 0 has no log
-SIGNED = {"target_entropy", "initial_log_std"}
-
-
 # -- the public entry point -----------------------------------------------------------------
 
 
 def make_agent(algo: str, agent_config, env: gym.Env, seed: int):
     """A fresh agent of ``algo`` for ``env`` (network initialisation draws from torch's RNG)."""
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    return ALGORITHMS[algo].agent(obs_dim, act_dim, agent_config, seed=seed)
+    spec = ALGORITHMS[algo]
+    inner = {"inner": spec.inner} if spec.inner is not None else {}
+    return spec.agent(obs_dim, act_dim, agent_config, seed=seed, **inner)
 
 
 def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | None = None, progress: bool = True,
@@ -283,7 +296,7 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         For an unknown algorithm, env id or hyperparameter, a non-positive budget, an env
         without a bounded Box action space, or an ``out`` that holds another run. Nothing is
         written to disk then.
-    NonFiniteLossError
+    NonFiniteLossError, NonFiniteEnvError
         If a loss becomes NaN or infinite (the last good checkpoint is kept).
     CheckpointError
         For a corrupt or foreign checkpoint in ``out``.
@@ -297,17 +310,13 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     eval_env = make_env(env)
     run_dir = RunDirectory(out) if out is not None else None
     try:
+        resume = None
         if run_dir is not None:
-            run_dir.check_config(config)
-            run_dir.lock()
-            if run_dir.is_done() and run_dir.policy_path.exists():
+            status = run_dir.open(config)  # checked against config.json and held by this process
+            if status == FINISHED:
                 return load_run(run_dir, config, train_env)
-            resume = run_dir.load_checkpoint(algo) if run_dir.has_checkpoint() else None
-            run_dir.create(config)
-            if resume is None:
-                run_dir.start_fresh()
-        else:
-            resume = None
+            if status == RESUME:
+                resume = run_dir.load_checkpoint(algo, config)
 
         torch.manual_seed(seed)
         loop_seed, agent_seed = derive_seeds(seed, 2)
@@ -321,8 +330,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
         if tensorboard:
             recorder.open_tensorboard(run_dir.path / "tensorboard", resume["step"] if resume is not None else 0)
         try:
-            context = Context(train_env, lambda: make_env(env), agent_config, recorder, steps, loop_rng, resume)
-            generations = ALGORITHMS[algo].loop(agent, context)
+            state = TrainingState(train_env, lambda: make_env(env), agent_config, recorder, steps, loop_rng, resume)
+            generations = ALGORITHMS[algo].loop(agent, state)
         finally:
             recorder.close()
         if run_dir is not None:
@@ -359,9 +368,17 @@ def load(path: str | Path) -> Run:
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
     """A finished run read back from its directory: curve, config and final policy."""
     state = load_trusted(run_dir.policy_path, POLICY_FORMAT)
+    # older runs: without the fields they predate (read as they ran) and the ones since removed
+    fields = config_fields(ALGORITHMS[config["algo"]].config)
+    config = {**{k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in fields}, **config}
+    config = {k: v for k, v in config.items() if k not in LEGACY_REMOVED}
     agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed", "label")}, config.get("label"))
     agent = make_agent(config["algo"], agent_config, env, config["seed"])
-    agent.actor.load_state_dict(state["actor"])
+    try:
+        agent.actor.load_state_dict(state["actor"])
+    except (KeyError, RuntimeError) as err:
+        raise CheckpointError(f"{run_dir.policy_path} does not fit this run's actor ({str(err).splitlines()[0][:300]}); "
+                              "it belongs to another network size or another run") from None
     policy = Policy(lambda o: agent.act(o, explore=False), env.original_action_space)
     generations_path = run_dir.path / "generations.csv"
     generations = pd.read_csv(generations_path) if generations_path.exists() else None

@@ -119,7 +119,11 @@ def test_state_dict_round_trip():
     "call, message",
     [
         (lambda: SepCEM(np.zeros((2, 2))), "non-empty vector"),
-        (lambda: SepCEM(np.zeros(3), pop_size=1), "pop_size must be at least 2"),
+        (lambda: SepCEM(np.zeros(3), pop_size=1), "pop_size must be an integer of at least 2, got 1"),
+        (lambda: SepCEM(np.zeros(3), pop_size=4.5), "pop_size must be an integer of at least 2, got 4.5"),
+        (lambda: SepCEM(np.array([0.0, np.nan])), "mean must be finite"),
+        (lambda: SepCEM(np.zeros(3), sigma_init=np.nan), "sigma_init must be > 0"),
+        (lambda: SepCEM(np.zeros(3), sigma_init=0.0), "sigma_init must be > 0"),
         (lambda: SepCEM(np.zeros(3), pop_size=4, n_elite=5), r"n_elite must be between 1 and pop_size \(4\), got 5"),
         (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 4)), np.zeros(10)), r"shape \(n, 3\)"),
         (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 3)), np.zeros(9)), "10 solutions but 9 fitness"),

@@ -8,6 +8,7 @@ import torch
 from toy_envs import PointEnv, scripted_factory
 
 import erl_lite as erl
+from erl_lite import rundir
 from erl_lite.nets import DeterministicActor, get_flat_params
 from erl_lite.rollout import population_episodes
 
@@ -105,10 +106,10 @@ def test_resume_at_a_generation_boundary_continues_exactly(tmp_path, algo):
     full = erl.train(algo, PointEnv, steps=500, seed=0, progress=False, **kwargs)
     out = tmp_path / "run"
     # stop the run part-way by a failing env, then resume it with a healthy one
-    with pytest.raises(erl.NonFiniteLossError):
+    with pytest.raises(erl.NonFiniteError):  # the env's NaN (eTD3, CEM-SAC) or the fitness it makes (CEM, CEM-TD3)
         clock = [0]  # steps over all the envs of the run (CEM runs its population side by side)
         erl.train(algo, lambda: PointEnv(nan_reward_at=300, clock=clock), steps=500, seed=0, out=out, progress=False, **kwargs)
-    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] < 300
+    assert rundir.load_trusted(out / "checkpoint.pt", rundir.CHECKPOINT_FORMAT)["step"] < 300
     resumed = erl.train(algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs)
     cols = ["steps", "return_mean", "return_std"]
     pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
@@ -179,3 +180,12 @@ def test_cem_td3_counts_its_critic_updates():
     trained = run.generations.query("origin == 'trained'")
     # per generation: (actor_steps // (N/2)) critic steps for each of the N/2 trained actors
     assert run.curve["updates"].iloc[-1] == sum(trained["gradient_steps"] // 2) > 0
+
+
+def test_a_committed_run_of_the_old_format_loads():
+    from pathlib import Path
+
+    run = erl.load(Path(__file__).resolve().parents[1] / "results" / "hopper-v5" / "cem-sac-Hopper-v5-seed2")
+    assert run.config["raise_after_warmup"] is False and "parallel_eval" not in run.config
+    assert run.curve["steps"].iloc[-1] == 100_000 and run.curve["updates"].isna().all()
+    assert run.policy(np.zeros(11, dtype=np.float32)).shape == (3,)

@@ -57,7 +57,7 @@ def test_the_plan_is_checked_before_anything_runs(tmp_path):
         erl.sweep("td3", "Hoper-v5", "0", 100, tmp_path / "b")
     with pytest.raises(ValueError, match="no algorithm of the sweep .* has the hyperparameter"):
         erl.sweep("td3", "Pendulum-v1", "0", 100, tmp_path / "c", alpha=0.2)
-    with pytest.raises(ValueError, match="batch_size must be a positive number"):
+    with pytest.raises(ValueError, match=r"batch_size must be in \[1, inf\), got -1"):
         erl.sweep("td3", "Pendulum-v1", "0-1", 100, tmp_path / "d", batch_size=-1)
     with pytest.raises(ValueError, match="backend must be one of local, ray"):
         erl.sweep("td3", "Pendulum-v1", "0", 100, tmp_path / "e", backend="slurm")
@@ -131,9 +131,9 @@ def test_a_failed_run_is_reported_with_its_error_and_does_not_stop_the_others(tm
     by_env = {o.spec.env: o for o in outcomes}
     nan_run, good_run = by_env["toy_envs:ErlTest/NanPoint-v0"], by_env["toy_envs:ErlTest/Point-v0"]
     assert good_run.status == "finished" and (Path(good_run.spec.out) / "done").exists()
-    assert nan_run.status == "failed" and "NonFiniteLossError" in nan_run.error and "became nan" in nan_run.error
+    assert nan_run.status == "failed" and "NonFiniteEnvError" in nan_run.error and "non-finite reward nan" in nan_run.error
     log = tmp_path / "logs" / f"{nan_run.spec.name}.log"
-    assert "NonFiniteLossError" in log.read_text()
+    assert "NonFiniteEnvError" in log.read_text()
 
 
 def test_ray_runs_a_real_two_run_sweep_with_the_same_curves_as_local_processes(tmp_path):

@@ -10,7 +10,14 @@ import torch
 from toy_envs import DiscreteEnv, PointEnv, UnboundedEnv
 
 import erl_lite as erl
+from erl_lite import rundir
 from erl_lite.rundir import RunDirectory
+
+
+def read_checkpoint(path):
+    """A checkpoint's state, as train reads it (its checksum checked)."""
+    return rundir.load_trusted(path, rundir.CHECKPOINT_FORMAT, accepted=rundir.OLD_CHECKPOINT_FORMATS)
+
 
 FAST = dict(hidden_sizes=(16, 16), batch_size=32, start_steps=50, eval_every=100, eval_episodes=2)
 
@@ -93,12 +100,20 @@ def test_every_step_counts_and_evaluation_is_not_counted():
         (dict(env="Pendulum-v0"), "unknown environment id 'Pendulum-v0'. Did you mean 'Pendulum-v1'"),
         (dict(polcy_delay=3), "unknown hyperparameter 'polcy_delay' for td3; valid: .*policy_delay"),
         (dict(alpha=0.1), "unknown hyperparameter 'alpha' for td3"),
-        (dict(algo="sac", alpha=0.0), "alpha must be a positive number, got 0.0"),
+        (dict(algo="sac", alpha=0.0), r"sac: alpha must be in \(0, inf\), got 0.0"),
+        (dict(gamma=2), r"gamma must be in \(0, 1\], got 2"),
+        (dict(tau=2), r"tau must be in \(0, 1\], got 2"),
+        (dict(algo="cem-sac", raise_at=5), r"raise_at must be in \[0, 1\], got 5"),
+        (dict(algo="cem", pop_size=1), r"pop_size must be in \[2, inf\), got 1"),
+        (dict(algo="etd3", pop_size=3), "pop_size must be even and at least 4 .*got 3"),
+        (dict(algo="cem-td3", antithetic=True, pop_size=5), "antithetic sampling needs an even pop_size, got 5"),
+        (dict(algo="cem-sac", extra_var_decay=2), r"extra_var_decay must be in \(0, 1\], got 2"),
+        (dict(algo="etd3", parallel_eval=True), "unknown hyperparameter 'parallel_eval' for etd3"),
         (dict(steps=0), "steps must be a positive integer"),
         (dict(steps=-5), "steps must be a positive integer"),
         (dict(steps=2.5), "steps must be a positive integer"),
         (dict(batch_size="big"), "batch_size must be int"),
-        (dict(batch_size=0), "batch_size must be a positive number"),
+        (dict(batch_size=0), r"batch_size must be in \[1, inf\), got 0"),
         (dict(hidden_sizes=(64, -1)), "hidden_sizes must be a sequence of positive integers"),
         (dict(env=DiscreteEnv), "Discrete action space; this library handles continuous control only"),
         (dict(env=UnboundedEnv), "unbounded Box action space"),
@@ -116,14 +131,21 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, kwargs, messa
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
     out = tmp_path / "run"
-    env = functools.partial(PointEnv, nan_reward_at=330)
-    with pytest.raises(erl.NonFiniteLossError, match=r"critic_loss became nan at environment step 33\d") as info:
+    env = functools.partial(PointEnv, nan_reward_at=330, bad_reward=3e38)  # finite, but (Q - y)^2 overflows
+    with pytest.raises(erl.NonFiniteLossError, match=r"critic_loss became inf at environment step 33\d") as info:
         erl.train("td3", env, steps=1000, seed=0, out=out, progress=False, **FAST)
     assert 330 <= info.value.step <= 340
-    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    state = read_checkpoint(out / "checkpoint.pt")
     assert state["step"] < 330
     assert not (out / "done").exists()
-    assert all(np.isfinite(p).all() for p in state["agent"]["critic"].values())
+    assert all(np.isfinite(p).all() for p in state["parts"]["agent"]["critic"].values())
+
+
+def test_a_nan_from_the_env_is_reported_at_its_step(tmp_path):
+    with pytest.raises(erl.NonFiniteEnvError, match=r"non-finite reward nan at environment step 330;") as info:
+        erl.train("td3", functools.partial(PointEnv, nan_reward_at=330), steps=1000, seed=0, out=tmp_path / "run", progress=False, **FAST)
+    assert info.value.step == 330
+    assert read_checkpoint(tmp_path / "run" / "checkpoint.pt")["step"] < 330
 
 
 def test_a_directory_holding_another_run_is_refused(tmp_path):
@@ -137,7 +159,7 @@ def test_a_directory_holding_another_run_is_refused(tmp_path):
 
 def test_corrupt_and_foreign_checkpoints(tmp_path):
     out = tmp_path / "run"
-    with pytest.raises(erl.NonFiniteLossError):  # leaves a run directory with a checkpoint, no done
+    with pytest.raises(erl.NonFiniteEnvError):  # leaves a run directory with a checkpoint, no done
         erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
     checkpoint = out / "checkpoint.pt"
     good = checkpoint.read_bytes()
@@ -148,24 +170,25 @@ def test_corrupt_and_foreign_checkpoints(tmp_path):
     assert checkpoint.read_bytes() == b"not a checkpoint"  # nothing overwritten
 
     torch.save({"format": "someone-else", "weights": torch.zeros(3)}, checkpoint)
-    with pytest.raises(erl.CheckpointError, match="not an erl_lite-checkpoint-v1 file"):
+    with pytest.raises(erl.CheckpointError, match="not an erl_lite-checkpoint-v2 file"):
         erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
 
-    state = torch.load(__import__("io").BytesIO(good), weights_only=True)
+    checkpoint.write_bytes(good)
+    state = read_checkpoint(checkpoint)
     state["algo"] = "sac"
-    torch.save(state, checkpoint)
+    rundir.atomic_torch_save(state, checkpoint)
     with pytest.raises(erl.CheckpointError, match="checkpoint of 'sac', not of 'td3'"):
         erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
 
 
 def test_resume_in_process_continues_exactly(tmp_path):
     """Stopping at a checkpoint and resuming gives the uninterrupted run's curve, row for row."""
-    full = erl.train("sac", PointEnv, steps=600, seed=2, progress=False, **FAST)
+    full = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, progress=False, **FAST)
     out = tmp_path / "run"
-    with pytest.raises(erl.NonFiniteLossError):
+    with pytest.raises(erl.NonFiniteEnvError):
         # the NaN comes after the checkpoint at step 400 (an episode boundary after the eval at 400)
         erl.train("sac", functools.partial(PointEnv, nan_reward_at=445), steps=600, seed=2, out=out, progress=False, **FAST)
-    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 400
+    assert read_checkpoint(out / "checkpoint.pt")["step"] == 400
     # same config: the env's name is the same; resume with a healthy env
     resumed = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
     cols = ["steps", "return_mean", "return_std"]
@@ -213,3 +236,24 @@ def test_a_checkpoint_from_before_the_new_columns_resumes_its_curve(tmp_path):
     row = recorder.curve().iloc[0]
     assert row["return_mean"] == -5.0 and row["wall_time"] == 0.25 and np.isnan(row["updates"])
     assert list(run_dir.read_curve().columns) == list(recorder.curve().columns)  # the file is rewritten in the new layout
+
+
+def test_zero_is_accepted_where_it_means_something():
+    from erl_lite.training import build_configs
+
+    config = build_configs("cem-sac", "Pendulum-v1", 100, 0, {"raise_at": 0.0, "extra_var": 0.0, "start_steps": 0})[0]
+    assert config.raise_at == 0.0 and config.extra_var == 0.0 and config.start_steps == 0
+
+
+def test_a_checkpoint_of_the_first_format_still_resumes_exactly(tmp_path):
+    full = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, progress=False, **FAST)
+    out = tmp_path / "run"
+    with pytest.raises(erl.NonFiniteEnvError):
+        erl.train("sac", functools.partial(PointEnv, nan_reward_at=445), steps=600, seed=2, out=out, progress=False, **FAST)
+    state = read_checkpoint(out / "checkpoint.pt")
+    old = {**{k: v for k, v in state.items() if k != "parts"}, **state["parts"], "format": "erl_lite-checkpoint-v1"}
+    old["recorder"]["curve_rows"] = [[r[0], r[1], r[2], r[5]] for r in old["recorder"]["curve_rows"]]  # 4 columns then
+    torch.save(old, out / "checkpoint.pt")
+    resumed = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
+    cols = ["steps", "return_mean", "return_std"]
+    pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])

@@ -7,15 +7,18 @@ import numpy as np
 class PointEnv(gym.Env):
     """A point on a line: obs = [x], action moves it by 0.1 a; reward -|x|; 20-step episodes.
 
-    ``nan_reward_at`` makes the reward NaN from that step on (to test non-finite losses),
+    ``nan_reward_at`` makes the reward NaN (or ``bad_reward``) from that step on (to test
+    non-finite rewards and, with a huge finite reward, non-finite losses),
     counted in this env or, with a shared one-element list ``clock``, over all envs sharing it.
     """
 
-    def __init__(self, episode_length: int = 20, nan_reward_at: int | None = None, clock: list | None = None):
+    def __init__(self, episode_length: int = 20, nan_reward_at: int | None = None, clock: list | None = None,
+                 bad_reward: float = float("nan")):
         self.observation_space = gym.spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-2.0, 2.0, shape=(1,), dtype=np.float32)
         self.episode_length = episode_length
         self.nan_reward_at = nan_reward_at
+        self.bad_reward = bad_reward  # NaN; or a huge finite reward that overflows the critic's loss
         self.total_steps = 0
         self.clock = clock if clock is not None else [0]
 
@@ -32,7 +35,7 @@ class PointEnv(gym.Env):
         self.clock[0] += 1
         reward = -abs(self.x)
         if self.nan_reward_at is not None and self.clock[0] >= self.nan_reward_at:
-            reward = float("nan")
+            reward = self.bad_reward
         return np.array([self.x], dtype=np.float32), reward, False, self.t >= self.episode_length, {}
 
 

@@ -3,14 +3,60 @@ small interface (act, update, state_dict, load_state_dict)."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import re
 from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 
+INTERVAL = re.compile(r"^([\[(])\s*(-?inf|-?[0-9.e-]+)\s*,\s*(-?inf|-?[0-9.e-]+)\s*([\])])$")
+
+
+def in_interval(value: float, interval: str) -> bool:
+    """Whether ``value`` lies in ``interval``, written as in mathematics: "(0, 1]", "[1, inf)"."""
+    match = INTERVAL.match(interval)
+    if match is None:
+        raise ValueError(f"not an interval: {interval!r}")
+    left, low, high, right = match.groups()
+    low, high = float(low), float(high)
+    above = value > low or (left == "[" and value == low)
+    below = value < high or (right == "]" and value == high)
+    return math.isfinite(value) and above and below
+
+
+class Validated:
+    """A config that checks itself when built: ``valid`` maps a field to its interval of
+    valid values (merged along the class hierarchy); ``check`` adds checks across fields."""
+
+    valid: ClassVar[dict[str, str]] = {}
+
+    @classmethod
+    def valid_ranges(cls) -> dict[str, str]:
+        """Every field's interval, the subclass's word last."""
+        ranges: dict[str, str] = {}
+        for klass in reversed(cls.__mro__):
+            ranges.update(klass.__dict__.get("valid", {}))
+        return ranges
+
+    def __post_init__(self) -> None:
+        names = {f.name for f in dataclasses.fields(self)}
+        for name, interval in self.valid_ranges().items():
+            value = getattr(self, name) if name in names else None
+            if value is None or isinstance(value, (bool, str, tuple)):
+                continue
+            if not in_interval(float(value), interval):
+                raise ValueError(f"{name} must be in {interval}, got {value!r}")
+        self.check()
+
+    def check(self) -> None:
+        """Checks that involve several fields (none by default)."""
+
 
 @dataclass
-class OffPolicyConfig:
+class OffPolicyConfig(Validated):
     """Hyperparameters of the off-policy training loop (the same names for every agent).
 
     Attributes
@@ -47,6 +93,44 @@ class OffPolicyConfig:
 
     #: the warm-up used when neither the caller nor the task table sets one
     paper_start_steps = 10_000
+
+    valid: ClassVar[dict[str, str]] = {
+        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]", "tau": "(0, 1]",
+        "batch_size": "[1, inf)", "buffer_size": "[1, inf)", "start_steps": "[0, inf)", "updates_per_step": "[1, inf)",
+    }
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """What ``train`` and its loops need of an agent (REINFORCE, DDPG, TD3, SAC, and the hybrids).
+
+    Built as ``Agent(obs_dim, act_dim, config, seed=...)``; actions live in [-1, 1].
+    """
+
+    actor: torch.nn.Module  # the policy network (the CEM mean for the hybrids): what policy.pt holds
+    num_updates: int  # gradient updates so far (critic mini-batches): the curve's "updates"
+
+    def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
+        """An action for ``obs``: exploring (noise, sampling) or deterministic."""
+
+    def state_dict(self) -> dict:
+        """Everything a checkpoint must hold to continue exactly (networks, optimisers, counters, RNG)."""
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from ``state_dict()``'s output."""
+
+
+@runtime_checkable
+class GradientAgent(Agent, Protocol):
+    """An off-policy agent the hybrids can put inside (TD3 for CEM-TD3 and eTD3, SAC for CEM-SAC)."""
+
+    config: Any
+
+    def update(self, batch: Any) -> dict[str, torch.Tensor]:
+        """One gradient update on a mini-batch; returns the losses."""
+
+    def load_actor(self, flat_params: np.ndarray) -> None:
+        """Swap in an actor given as a flat parameter vector (fresh actor optimiser)."""
 
 
 def to_tensor(obs: np.ndarray) -> torch.Tensor:

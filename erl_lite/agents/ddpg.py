@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -41,6 +42,8 @@ class DDPGConfig(OffPolicyConfig):
     """
 
     exploration_noise: float = 0.1
+
+    valid: ClassVar[dict[str, str]] = {"exploration_noise": "[0, inf)"}
 
     paper_start_steps = 25_000
 

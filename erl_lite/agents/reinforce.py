@@ -13,19 +13,20 @@ On-policy: the batch is discarded after the update.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
 from torch import nn
 
 from ..nets import adam, mlp
-from .base import CheckpointMixin, to_tensor
+from .base import CheckpointMixin, Validated, to_tensor
 
 BASELINES = ("value", "mean", "none")
 
 
 @dataclass
-class ReinforceConfig:
+class ReinforceConfig(Validated):
     """Hyperparameters of REINFORCE.
 
     Attributes
@@ -60,7 +61,12 @@ class ReinforceConfig:
     initial_log_std: float = -0.5
     normalize_advantages: bool = True
 
-    def __post_init__(self):
+    valid: ClassVar[dict[str, str]] = {
+        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]", "batch_size": "[1, inf)",
+        "value_updates": "[1, inf)", "initial_log_std": "(-inf, inf)",
+    }
+
+    def check(self) -> None:
         if self.baseline not in BASELINES:
             raise ValueError(f"baseline must be one of {', '.join(BASELINES)}; got {self.baseline!r}")
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -27,7 +28,7 @@ from .base import CheckpointMixin, OffPolicyConfig, to_tensor
 
 @dataclass
 class SACConfig(OffPolicyConfig):
-    """Hyperparameters of SAC (CEC 2022, Table II; ALGORITHMS.md).
+    """Hyperparameters of SAC (CEC 2022, Table II; the book's appendix).
 
     Attributes
     ----------
@@ -57,6 +58,8 @@ class SACConfig(OffPolicyConfig):
     autotune_alpha: bool = False
     target_entropy: float | None = None
     alpha_lr: float = 3e-4
+
+    valid: ClassVar[dict[str, str]] = {"alpha": "(0, inf)", "alpha_lr": "(0, inf)", "target_entropy": "(-inf, inf)"}
 
     paper_start_steps = 10_000
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -25,7 +26,7 @@ from .base import CheckpointMixin, OffPolicyConfig, to_tensor
 
 @dataclass
 class TD3Config(OffPolicyConfig):
-    """Hyperparameters of TD3 (thesis / eTD3 code; ALGORITHMS.md).
+    """Hyperparameters of TD3 (thesis / eTD3 code; the book's appendix).
 
     Attributes
     ----------
@@ -52,6 +53,10 @@ class TD3Config(OffPolicyConfig):
     policy_noise: float = 0.2
     noise_clip: float = 0.5
     policy_delay: int = 2
+
+    valid: ClassVar[dict[str, str]] = {
+        "exploration_noise": "[0, inf)", "policy_noise": "[0, inf)", "noise_clip": "[0, inf)", "policy_delay": "[1, inf)",
+    }
 
     paper_start_steps = 25_000
 

@@ -21,22 +21,25 @@ Plain CEM is the same loop without the gradient phase.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+import pandas as pd
 import torch
 
-from ..agents.td3 import TD3, TD3Config
+from ..agents.base import GradientAgent, Validated
+from ..agents.td3 import TD3Config
 from ..buffer import ReplayBuffer
 from ..cem import SepCEM
 from ..nets import DeterministicActor, get_flat_params, polyak_update, set_flat_params
 from ..rollout import population_episodes
-from ..session import derive_seeds, rng_states, set_rng_states
-from .common import GenerationLog, act_with, check_fitness
+from ..session import TrainingState, derive_seeds, deterministic
+from .common import GenerationLog, check_fitness
 
 
 @dataclass
-class CEMParams:
-    """Hyperparameters of the CEM distribution (sep-CEM; ALGORITHMS.md).
+class CEMParams(Validated):
+    """Hyperparameters of the CEM distribution (sep-CEM; the book's appendix).
 
     Attributes
     ----------
@@ -52,9 +55,6 @@ class CEMParams:
         Antithetic sampling.
     shrink_by_elites : bool, default False
         CEM-RL's code's 1 / N_e factor on the variance (the paper has none).
-    parallel_eval : bool, default True
-        Evaluate the population side by side (one batched forward over N envs) rather than
-        one actor after another; both take the same actions.
     """
 
     pop_size: int = 10
@@ -65,7 +65,15 @@ class CEMParams:
     elitism: bool = False
     antithetic: bool = False
     shrink_by_elites: bool = False
-    parallel_eval: bool = True
+
+    valid: ClassVar[dict[str, str]] = {
+        "pop_size": "[2, inf)", "sigma_init": "(0, inf)", "extra_var": "[0, inf)", "extra_var_limit": "[0, inf)",
+        "extra_var_decay": "(0, 1]",
+    }
+
+    def check(self) -> None:
+        if self.antithetic and self.pop_size % 2:
+            raise ValueError(f"antithetic sampling needs an even pop_size, got {self.pop_size}")
 
 
 def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int, pop_size: int | None = None) -> SepCEM:
@@ -78,22 +86,26 @@ def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int, pop_size: int | None =
 
 @dataclass
 class CEMConfig(CEMParams):
-    """Hyperparameters of CEM policy search over a deterministic actor (ALGORITHMS.md).
+    """Hyperparameters of CEM policy search over a deterministic actor (the book's appendix).
 
     Attributes
     ----------
     hidden_sizes : tuple of int, default (256, 256)
         The actor whose flattened parameters CEM searches.
+    parallel_eval : bool, default True
+        Evaluate the population side by side (one batched forward over N envs) rather than
+        one actor after another; both take the same actions.
     (and those of CEMParams: pop_size, sigma_init, extra_var, extra_var_limit,
-    extra_var_decay, elitism, antithetic, shrink_by_elites, parallel_eval)
+    extra_var_decay, elitism, antithetic, shrink_by_elites)
     """
 
     hidden_sizes: tuple[int, ...] = (256, 256)
+    parallel_eval: bool = True
 
 
 @dataclass
 class CEMTD3Config(CEMParams, TD3Config):
-    """Hyperparameters of CEM-TD3 (CEM-RL; ALGORITHMS.md).
+    """Hyperparameters of CEM-TD3 (CEM-RL; the book's appendix).
 
     CEM-RL's values: batch 100, learning rates 1e-3, 10,000 steps of pure CEM before the
     gradient phase; the CEC paper's (256, 256) networks (CEM-RL used (400, 300)).
@@ -104,11 +116,14 @@ class CEMTD3Config(CEMParams, TD3Config):
         The gradient phase starts once more than start_steps steps were made (None: the
         task's value from erl_lite.TASKS, else 10,000). No random actions: the pure CEM
         generations fill the buffer.
+    parallel_eval : bool, default True
+        Evaluate the population side by side, as for CEM.
     (and those of TD3Config and CEMParams; exploration_noise and updates_per_step are unused:
     the population is evaluated without noise and trained between generations)
     """
 
     batch_size: int = 100
+    parallel_eval: bool = True
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
 
@@ -121,10 +136,11 @@ class CEMRL:
     ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy`` runs.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config, seed: int | None = None,
+                 inner: type[GradientAgent] | None = None):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
-        self.td3 = TD3(obs_dim, act_dim, config, seed=agent_seed) if isinstance(config, CEMTD3Config) else None
+        self.td3 = inner(obs_dim, act_dim, config, seed=agent_seed) if inner is not None else None  # CEM-TD3's TD3
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         if self.td3 is not None:
             self.actor.load_state_dict(self.td3.actor.state_dict())  # mu_0 = the TD3 actor's initialisation
@@ -153,11 +169,13 @@ class CEMRL:
             self.td3.load_state_dict(state["td3"])
 
 
-def train_half_population(td3: TD3, population: np.ndarray, buffer: ReplayBuffer, actor_steps: int, batch_size: int) -> list[int]:
+def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuffer, actor_steps: int,
+                          batch_size: int) -> list[int]:
     """CEM-RL's gradient phase: improve the first N/2 actors of ``population`` in place.
 
     Returns the actor gradient steps each individual received.
     """
+    td3 = algo.td3
     n_grad = len(population) // 2
     critic_steps = actor_steps // n_grad  # = 2 actor_steps / N
     for i in range(n_grad):
@@ -165,6 +183,7 @@ def train_half_population(td3: TD3, population: np.ndarray, buffer: ReplayBuffer
         for _ in range(critic_steps):
             td3.update_critic(buffer.sample(batch_size))
             polyak_update(td3.target_critic, td3.critic, td3.config.tau)
+            algo.num_updates += 1
         for _ in range(actor_steps):
             td3.update_actor(buffer.sample(batch_size))
             polyak_update(td3.target_actor, td3.actor, td3.config.tau)
@@ -172,53 +191,37 @@ def train_half_population(td3: TD3, population: np.ndarray, buffer: ReplayBuffer
     return [actor_steps] * n_grad + [0] * (len(population) - n_grad)
 
 
-def cem_rl_loop(algo: CEMRL, ctx) -> None:
+def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
     """The generation loop of CEM and CEM-TD3 (see the module docstring)."""
-    cfg, recorder, steps, rng = ctx.cfg, ctx.recorder, ctx.steps, ctx.rng
-    obs_dim, act_dim = ctx.env.observation_space.shape[0], ctx.env.action_space.shape[0]
-    envs = [ctx.env] + [ctx.new_env() for _ in range(cfg.pop_size - 1)]
-    buffer = ReplayBuffer(obs_dim, act_dim, min(cfg.buffer_size, steps), seed=int(rng.integers(2**31))) if algo.td3 else None
-    log = GenerationLog(recorder)
-    step, actor_steps = 0, 0
-    if ctx.resume is not None:
-        algo.load_state_dict(ctx.resume["agent"])
-        if buffer is not None:
-            buffer.load_state_dict(ctx.resume["buffer"])
-        log.load_state(ctx.resume["log"])
-        if "num_updates" not in ctx.resume["agent"]:  # a checkpoint from before the count
-            algo.num_updates = sum(r["gradient_steps"] // (cfg.pop_size // 2) for r in log.rows if r["origin"] == "trained")
-        set_rng_states(ctx.resume["rng"], rng)
-        step, actor_steps = ctx.resume["step"], ctx.resume["actor_steps"]
-    else:
-        recorder.evaluate(0, act_with(algo))
+    cfg = run.cfg
+    envs = [run.env] + [run.new_env() for _ in range(cfg.pop_size - 1)]
+    buffer = run.new_buffer() if algo.td3 else None
+    log = GenerationLog(run.recorder)
+    run.track(agent=algo, log=log, **({"buffer": buffer} if buffer is not None else {}))
+    act = deterministic(algo)
 
-    def store(i, obs, action, reward, next_obs, terminated):
-        buffer.add(obs, action, reward, next_obs, terminated)
+    def store(i, *transition):  # actor i's transition (s, a, r, s', terminated) into the buffer
+        buffer.add(*transition)
 
-    def checkpoint():
-        recorder.save_checkpoint({
-            "step": step, "actor_steps": actor_steps, "agent": algo.state_dict(), "log": log.state(),
-            "rng": rng_states(rng), **({"buffer": buffer.state_dict()} if buffer is not None else {}),
-        })
-
-    while step < steps:
+    if not run.resumed:
+        run.evaluate(act)
+    while run.step < run.steps:
         # 1. sample N actors
         population = algo.cem.ask()
         # 2. CEM-TD3: gradient steps for the first half, once start_steps steps were made
         gradient_steps = [0] * cfg.pop_size
-        if algo.td3 is not None and step > cfg.start_steps and actor_steps > 0:
-            gradient_steps = train_half_population(algo.td3, population, buffer, actor_steps, cfg.batch_size)
-            algo.num_updates += (actor_steps // (cfg.pop_size // 2)) * (cfg.pop_size // 2)  # critic steps
+        actor_steps = log.env_steps_of_last_generation()
+        if algo.td3 is not None and run.step > cfg.start_steps and actor_steps > 0:
+            gradient_steps = train_half_population(algo, population, buffer, actor_steps, cfg.batch_size)
         # 3. one episode each (no noise), into the buffer, counted; the budget can cut it short
-        seeds = [int(s) for s in rng.integers(2**31, size=cfg.pop_size)]
+        seeds = [int(s) for s in run.rng.integers(2**31, size=cfg.pop_size)]
         fitness, lengths, finished = population_episodes(
             algo.actor, population, envs, seeds, parallel=cfg.parallel_eval,
-            on_step=store if buffer is not None else None, max_steps=steps - step,
+            on_step=store if buffer is not None else None, max_steps=run.steps - run.step,
         )
-        step += int(lengths.sum())
-        actor_steps = int(lengths.sum())
+        run.step += int(lengths.sum())
         # 4. refit on the N/2 best of the complete episodes
-        check_fitness(fitness[finished], step, recorder)
+        check_fitness(fitness[finished], run.step, run.recorder)
         if finished.sum() >= algo.cem.n_elite:
             algo.cem.tell(population[finished], fitness[finished])
             algo.sync_mean()
@@ -226,9 +229,8 @@ def cem_rl_loop(algo: CEMRL, ctx) -> None:
             {"origin": "trained" if g > 0 else "cem", "fitness": f, "env_steps": n, "gradient_steps": g}
             for f, n, g in zip(fitness, lengths, gradient_steps, strict=True)
         ]
-        log.add_generation(step, individuals, algo.cem, told=finished)
+        log.add_generation(run.step, individuals, algo.cem, told=finished)
         # 5. the learning-curve point: the CEM mean over eval_episodes episodes
-        recorder.evaluate(step, act_with(algo))
-        recorder.progress(step)
-        checkpoint()
+        run.evaluate(act)
+        run.checkpoint()
     return log.frame()

@@ -75,10 +75,14 @@ class GenerationLog:
     def frame(self) -> pd.DataFrame:
         return pd.DataFrame(self.rows, columns=GENERATION_COLUMNS)
 
-    def state(self) -> list:
+    def env_steps_of_last_generation(self) -> int:
+        """The environment steps the last generation made (0 before the first)."""
+        return sum(row["env_steps"] for row in self.rows if row["generation"] == self.generation)
+
+    def state_dict(self) -> list:
         return [[row[c] for c in GENERATION_COLUMNS] for row in self.rows]
 
-    def load_state(self, rows: list) -> None:
+    def load_state_dict(self, rows: list) -> None:
         """Continue from a checkpoint (rows written after it are dropped from the file)."""
         self.rows = [dict(zip(GENERATION_COLUMNS, r, strict=True)) for r in rows]
         if self.path is not None:
@@ -95,8 +99,3 @@ def check_fitness(fitness, step: int, recorder) -> None:
             "Check the rewards of the env.",
             step,
         )
-
-
-def act_with(algo):
-    """The deterministic action of a hybrid's CEM mean (what the curve evaluates)."""
-    return lambda obs: algo.act(obs, explore=False)

@@ -26,22 +26,24 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+import pandas as pd
 import torch
 
-from ..agents.sac import SAC, SACConfig
+from ..agents.base import GradientAgent
+from ..agents.sac import SACConfig
 from ..agents.td3 import TD3, TD3Config
-from ..buffer import ReplayBuffer
 from ..nets import GaussianActor, get_flat_params, set_flat_params
-from ..session import check_finite, derive_seeds, episode_seed, rng_states, set_rng_states
+from ..session import TrainingState, derive_seeds, deterministic
 from .cem_rl import CEMParams, make_cem
-from .common import GenerationLog, act_with, check_fitness
+from .common import GenerationLog, check_fitness
 
 
 @dataclass
 class ERLParams:
-    """Hyperparameters of the thesis' scheme (ALGORITHMS.md; paper values, reference code in brackets).
+    """Hyperparameters of the thesis' scheme (the book's appendix; paper values, reference code in brackets).
 
     Attributes
     ----------
@@ -64,14 +66,22 @@ class ERLParams:
         Measure ``raise_at`` against the steps after the random warm-up, as the reference
         code does (100k: the raise comes at 10,000 + 0.1 x 90,000 = 19,000 steps); False:
         against all steps (at 10,000, with the first update: what the library did before).
-    elitism : bool, default True
     """
 
     improve_ratio: float = 1.0
     budget_per_actor: int = 5_000
     raise_at: float = 0.1
     raise_after_warmup: bool = True
-    elitism: bool = True
+
+    valid: ClassVar[dict[str, str]] = {
+        "improve_ratio": "(0, inf)", "budget_per_actor": "[1, inf)", "raise_at": "[0, 1]",
+        "episodes_per_round": "[1, inf)", "raised_updates_per_step": "[1, inf)",
+    }
+
+    def check(self) -> None:
+        super().check()
+        if self.pop_size % 2 or self.pop_size < 4:
+            raise ValueError(f"pop_size must be even and at least 4 (N/2 sampled actors and N/2 trained ones), got {self.pop_size}")
 
 
 @dataclass
@@ -85,13 +95,14 @@ class ETD3Config(ERLParams, CEMParams, TD3Config):
     raised_updates_per_step : int, default 3
     start_steps : int or None, default None
         The random warm-up (None: the task's value from erl_lite.TASKS, else 25,000).
-    parallel_eval : bool
-        Unused: the scheme evaluates its actors one at a time, with exploration.
+    elitism : bool, default True
+        The pseudocode's; the reference scripts leave it off.
     """
 
     episodes_per_round: int = 5
     updates_per_step: int = 3
     raised_updates_per_step: int = 3
+    elitism: bool = True
 
     paper_start_steps = 25_000
 
@@ -107,13 +118,14 @@ class CEMSACConfig(ERLParams, CEMParams, SACConfig):
     raised_updates_per_step : int, default 3
     start_steps : int or None, default None
         The random warm-up (None: the task's value from erl_lite.TASKS, else 10,000).
-    parallel_eval : bool
-        Unused: the scheme evaluates its actors one at a time, with exploration.
+    elitism : bool, default True
+        The pseudocode's; the reference scripts leave it off.
     """
 
     episodes_per_round: int = 3
     updates_per_step: int = 2
     raised_updates_per_step: int = 3
+    elitism: bool = True
 
     paper_start_steps = 10_000
 
@@ -125,11 +137,11 @@ class ERL:
     (deterministically: tanh of the mean for SAC's Gaussian actor).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig, seed: int | None = None,
+                 inner: type[GradientAgent] = TD3):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
-        agent_cls = SAC if isinstance(config, SACConfig) else TD3
-        self.agent = agent_cls(obs_dim, act_dim, config, seed=agent_seed)
+        self.agent = inner(obs_dim, act_dim, config, seed=agent_seed)  # TD3 (eTD3) or SAC (CEM-SAC)
         self.actor = copy.deepcopy(self.agent.actor).requires_grad_(False)
         self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed, pop_size=config.pop_size // 2)
 
@@ -169,54 +181,37 @@ class BudgetSpent(Exception):
     """The run's budget of environment steps is used up (in the middle of a generation)."""
 
 
-def erl_loop(erl: ERL, ctx) -> None:
+def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
     """The generation loop of eTD3 and CEM-SAC (see the module docstring)."""
-    cfg, env, recorder, steps, rng = ctx.cfg, ctx.env, ctx.recorder, ctx.steps, ctx.rng
-    agent, cem = erl.agent, erl.cem
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    buffer = ReplayBuffer(obs_dim, act_dim, min(cfg.buffer_size, steps), seed=int(rng.integers(2**31)))
-    log = GenerationLog(recorder)
-    step = 0
-    if ctx.resume is not None:
-        erl.load_state_dict(ctx.resume["agent"])
-        buffer.load_state_dict(ctx.resume["buffer"])
-        log.load_state(ctx.resume["log"])
-        set_rng_states(ctx.resume["rng"], rng)
-        step = ctx.resume["step"]
+    cfg, agent, cem = run.cfg, erl.agent, erl.cem
+    buffer = run.new_buffer()
+    log = GenerationLog(run.recorder)
+    run.track(agent=erl, buffer=buffer, log=log)
+    act = deterministic(erl)
 
     def episode(learn: bool) -> tuple[float, int]:
         """One episode of the agent's current actor with training-mode actions, into the
         buffer; with ``learn``, gradient updates after every step. Returns (return, length)."""
-        nonlocal step
-        obs, _ = env.reset(seed=episode_seed(rng))
+        obs = run.reset_env()
         total, length, done = 0.0, 0, False
         while not done:
-            if step >= steps:
+            if run.step >= run.steps:
                 raise BudgetSpent
             action = agent.act(obs, explore=True)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
+            next_obs, reward, terminated, truncated = run.env_step(action)
             buffer.add(obs, action, reward, next_obs, terminated)
-            step += 1
             total, length = total + float(reward), length + 1
             if learn:
-                for _ in range(updates_per_step_at(step, cfg, steps)):
-                    check_finite(agent.update(buffer.sample(cfg.batch_size)), step, recorder)
+                for _ in range(updates_per_step_at(run.step, cfg, run.steps)):
+                    run.check(agent.update(buffer.sample(cfg.batch_size)))
             obs, done = next_obs, terminated or truncated
         return total, length
 
-    if ctx.resume is None:
-        recorder.evaluate(0, act_with(erl))
-        # the random warm-up fills the buffer (and counts against the budget)
-        obs = env.reset(seed=episode_seed(rng))[0] if cfg.start_steps > 0 else None
-        while step < min(cfg.start_steps, steps):
-            action = rng.uniform(-1.0, 1.0, size=act_dim).astype(np.float32)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
-            buffer.add(obs, action, reward, next_obs, terminated)
-            step += 1
-            obs = env.reset(seed=episode_seed(rng))[0] if terminated or truncated else next_obs
-        recorder.progress(step)
+    if not run.resumed:
+        run.evaluate(act)
+        run.random_warmup(buffer, cfg.start_steps)  # uniformly random actions into the buffer, counted
 
-    while step < steps:
+    while run.step < run.steps:
         cem_actors = cem.ask()  # 1. N/2 actors (elitism: the last one is the previous best)
         sampled, trained = [], []
         try:
@@ -226,17 +221,18 @@ def erl_loop(erl: ERL, ctx) -> None:
                 sampled.append({"origin": "cem", "fitness": fitness, "env_steps": length})
             for i, theta in enumerate(cem_actors):  # 3. train each until it beats its own fitness
                 agent.load_actor(theta)
-                start, rounds, updates_before = step, 0, agent.num_updates
+                start, rounds, updates_before = run.step, 0, agent.num_updates
                 while True:
                     for _ in range(cfg.episodes_per_round):
                         episode(learn=True)
                     fitness, _ = episode(learn=False)
                     rounds += 1
-                    if fitness > cfg.improve_ratio * sampled[i]["fitness"] or step - start >= cfg.budget_per_actor:
+                    spent = run.step - start
+                    if fitness > cfg.improve_ratio * sampled[i]["fitness"] or spent >= cfg.budget_per_actor:
                         break
                 trained.append({
                     "origin": "trained", "fitness": fitness, "parent_fitness": sampled[i]["fitness"],
-                    "env_steps": step - start, "gradient_steps": agent.num_updates - updates_before,
+                    "env_steps": spent, "gradient_steps": agent.num_updates - updates_before,
                     "rounds": rounds, "theta": get_flat_params(agent.actor),
                 })
         except BudgetSpent:
@@ -244,17 +240,13 @@ def erl_loop(erl: ERL, ctx) -> None:
         # 4. merge both halves, refit CEM on the N/2 best
         individuals = sampled + trained
         solutions = np.array([*cem_actors[: len(sampled)], *[t.pop("theta") for t in trained]])
-        told = np.ones(len(individuals), dtype=bool)
-        check_fitness([ind["fitness"] for ind in individuals], step, recorder)
+        check_fitness([ind["fitness"] for ind in individuals], run.step, run.recorder)
         if len(individuals) >= cem.n_elite:
             cem.tell(solutions, [ind["fitness"] for ind in individuals])
             erl.sync_mean()
         if individuals:
-            log.add_generation(step, individuals, cem, told)
+            log.add_generation(run.step, individuals, cem, told=np.ones(len(individuals), dtype=bool))
         # 5. the learning-curve point: the CEM mean, not counted, not buffered
-        recorder.evaluate(step, act_with(erl))
-        recorder.progress(step)
-        recorder.save_checkpoint({
-            "step": step, "agent": erl.state_dict(), "buffer": buffer.state_dict(), "log": log.state(), "rng": rng_states(rng),
-        })
+        run.evaluate(act)
+        run.checkpoint()
     return log.frame()
