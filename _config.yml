@@ -6,8 +6,12 @@ only_build_toc_files: true
 exclude_patterns: [_build, runs, results, _static, "**.ipynb_checkpoints", README.md, tests, benchmarks, .pytest_cache, .ruff_cache, "*.egg-info"]
 
 execute:
-  execute_notebooks: force     # every build runs every chapter (at the scale ERL_LITE_SCALE says)
-  timeout: 1800
+  # jupyter-cache: a chapter runs again only if its code changed; the outputs are kept per scale,
+  # in _build/.jupyter_cache/SCALE (erl_lite.widgets, below). book/running.md: forcing a full run.
+  execute_notebooks: cache
+  # seconds per cell at the book scale (no cell needs 5 min on 2 cores: the slowest chapter, 5,
+  # takes about 5 min in all); erl_lite.widgets makes it 300 at the smoke scale, none at paper
+  timeout: 600
   allow_errors: false
   exclude_patterns: []
 
@@ -18,6 +22,8 @@ bibtex_bibfiles:
   - book/references.bib
 
 sphinx:
+  # erl_lite.widgets: nbclient no longer stalls on the widget chapters; cache and timeout per scale
+  extra_extensions: [erl_lite.widgets]
   config:
     bibtex_reference_style: author_year
     html_show_copyright: false

@@ -24,4 +24,5 @@ parts:
       - file: book/11_full_protocol
   - caption: Back matter
     chapters:
+      - file: book/appendix_hyperparameters
       - file: book/references

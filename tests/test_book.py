@@ -1,6 +1,8 @@
 """The book: it builds at the smoke scale with warnings as errors, and every built page
-passes a look in a headless browser (Debian's chromium)."""
+passes a look in a headless browser (Debian's chromium): no formula, code block or figure is
+wider than the text column at a 1280 px wide window, and no visible cell is plumbing."""
 
+import ast
 import json
 import os
 import re
@@ -13,6 +15,10 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver") or next(
+    (p for p in ["/usr/bin/chromedriver", "/usr/lib/chromium/chromedriver"] if Path(p).exists()), None)
+WINDOW = (1280, 900)
+TOLERANCE = 3  # px an element may stick out of the text column (rounding, borders)
 
 
 def toc_files() -> list[str]:
@@ -79,3 +85,192 @@ def test_pages_in_a_browser(built):
             assert not re.search(r'<g[^>]*data-mml-node="merror"', dom), f"{file}: a TeX error in a formula"
         if (ROOT / f"{file}.ipynb").exists():  # a chapter: it must show at least one figure
             assert re.search(r'<img[^>]+src="[^"]*\.png"', dom), f"{file}: a chapter without a figure"
+
+
+# ---- measured in a real browser (selenium driving Debian's chromium and chromedriver) ----
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    if CHROMIUM is None or CHROMEDRIVER is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium or chromedriver is missing: .ci/run installs Debian's chromium and chromium-driver")
+        pytest.skip("chromium or chromedriver is not installed (CI installs them)")
+    if os.environ.get("CI"):
+        from selenium import webdriver  # requirements.txt pins it
+    else:
+        webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium.webdriver.chrome.options import Options
+    from selenium.webdriver.chrome.service import Service
+
+    options = Options()
+    options.binary_location = CHROMIUM
+    for flag in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--disable-quic", "--no-first-run",
+                 f"--window-size={WINDOW[0]},{WINDOW[1]}",
+                 f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}"]:
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver.set_script_timeout(60)
+    driver.set_page_load_timeout(120)
+    yield driver
+    driver.quit()
+
+
+WAIT_FOR_MATHJAX = """
+const done = arguments[arguments.length - 1], start = Date.now();
+(function wait() {
+  if (!document.querySelector('.math')) return done('no formulas');
+  if (window.MathJax && MathJax.startup && MathJax.startup.promise)
+    return MathJax.startup.promise.then(() => done('typeset'), (e) => done('MathJax failed: ' + e));
+  if (Date.now() - start > 30000) return done('MathJax did not start');
+  setTimeout(wait, 50);
+})();
+"""
+
+# Everything measured on one page. Toggles (hide-input) are opened first: what a reader can
+# unfold must fit too. The column is the content box of the main article.
+MEASURE = """
+const folded = (e) => !!e.closest('details:not([open])');
+const first = document.querySelector('article.bd-article div.cell');
+const firstInput = first && first.querySelector('.cell_input');
+const firstCell = first ? {
+  inputShown: !!firstInput && !folded(firstInput),
+  textBefore: [...document.querySelectorAll('article.bd-article p')].some(
+    (p) => p.compareDocumentPosition(first) & Node.DOCUMENT_POSITION_FOLLOWING),
+} : null;
+const visibleInputs = [...document.querySelectorAll('article.bd-article div.cell .cell_input')]
+  .filter((e) => !folded(e)).map((e) => (e.querySelector('pre') || e).textContent);
+document.querySelectorAll('details').forEach((d) => { d.open = true; });
+const main = document.querySelector('article.bd-article') || document.querySelector('main');
+const style = getComputedStyle(main), box = main.getBoundingClientRect();
+const left = box.left + parseFloat(style.paddingLeft), right = box.right - parseFloat(style.paddingRight);
+const shown = (e) => e.getClientRects().length > 0;
+const tex = new Map();
+if (window.MathJax && MathJax.startup && MathJax.startup.document)
+  for (const item of MathJax.startup.document.math) tex.set(item.typesetRoot, item.math);
+const items = [];
+for (const c of document.querySelectorAll('mjx-container[display="true"]')) {
+  if (!shown(c)) continue;
+  const r = (c.querySelector('svg') || c).getBoundingClientRect();
+  items.push({kind: 'formula', right: r.right, width: r.width, scroll: c.scrollWidth, client: c.clientWidth,
+              what: (tex.get(c) || c.textContent).trim().replace(/\\s+/g, ' ')});
+}
+for (const p of document.querySelectorAll('div.highlight pre, .cell_input pre')) {
+  if (!shown(p)) continue;
+  const r = p.getBoundingClientRect();
+  const lines = p.textContent.split('\\n');
+  const longest = lines.reduce((a, b) => (b.length > a.length ? b : a), '');
+  // a Markdown output's python block (erl.show_source) is a listing of the library
+  const output = p.closest('.cell_output');
+  const kind = p.closest('.cell_input') ? 'code cell' : output && p.closest('.highlight-python') ? 'library listing'
+    : output ? 'cell output' : 'code block';
+  items.push({kind, right: r.right, width: r.width, scroll: p.scrollWidth, client: p.clientWidth,
+              what: `longest line (${longest.length} characters): ${longest.trim()}`});
+}
+for (const i of document.querySelectorAll('img')) {
+  if (!shown(i)) continue;
+  const r = i.getBoundingClientRect();
+  items.push({kind: 'figure', right: r.right, width: r.width, scroll: 0, client: 0, what: i.getAttribute('src')});
+}
+return {left, right, items, firstCell, visibleInputs,
+        pageScroll: document.documentElement.scrollWidth, viewport: document.documentElement.clientWidth};
+"""
+
+
+@pytest.fixture(scope="module")
+def measured(built, browser) -> dict:
+    pages = {}
+    for file in toc_files():
+        browser.get((built / "html" / f"{file}.html").as_uri())
+        state = browser.execute_async_script(WAIT_FOR_MATHJAX)
+        assert state in ("no formulas", "typeset"), f"{file}: {state}"
+        pages[file] = browser.execute_script(MEASURE)
+    return pages
+
+
+def overflowing(page: dict, kinds: set[str]) -> list[str]:
+    column = page["right"] - page["left"]
+    found = []
+    for item in page["items"]:
+        if item["kind"] not in kinds:
+            continue
+        sticks_out = item["right"] > page["right"] + TOLERANCE
+        scrolls = item["scroll"] > item["client"] + TOLERANCE
+        if sticks_out or scrolls:
+            width = max(item["width"], item["scroll"])
+            found.append(f"{item['kind']} {width:.0f} px wide (column {column:.0f} px, right edge "
+                         f"{item['right']:.0f} vs {page['right']:.0f}): {item['what'][:160]}")
+    return found
+
+
+def test_pages_fit_the_column(measured):
+    """At 1280x900 no formula, code block, cell input or output or figure is wider than the text."""
+    problems = []
+    for file, page in measured.items():
+        problems += [f"{file}: {p}" for p in overflowing(page, {"formula", "code cell", "cell output", "code block",
+                                                                 "figure"})]
+        if page["pageScroll"] > page["viewport"] + TOLERANCE:
+            problems.append(f"{file}: the page scrolls sideways ({page['pageScroll']} px > {page['viewport']} px)")
+    assert not problems, "wider than the text column at 1280 px:\n" + "\n".join(problems)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15, item 3: erl_lite still has lines longer than the 75 characters "
+                   "a code block holds at 1280 px; remove this mark once the library is wrapped")
+def test_library_listings_fit_the_column(measured):
+    """The library's own code, as the chapters print it (erl.show_source), fits the column too."""
+    problems = [f"{file}: {p}" for file, page in measured.items() for p in overflowing(page, {"library listing"})]
+    assert not problems, "listings wider than the text column at 1280 px:\n" + "\n".join(problems)
+
+
+def plumbing(code: str) -> str | None:
+    """Why a visible input cell is plumbing (only imports, or only a listing of library source), or None."""
+    try:
+        statements = ast.parse(code).body
+    except SyntaxError:
+        return None
+    if not statements:
+        return None
+    if all(isinstance(s, ast.Import | ast.ImportFrom) for s in statements):
+        return "a cell of imports only"
+
+    def lists_source(statement):
+        names = {getattr(n.func, "attr", getattr(n.func, "id", None)) for n in ast.walk(statement)
+                 if isinstance(n, ast.Call)}
+        return bool(names & {"show_source", "source_text", "getsource", "getmodule"})
+
+    if all(lists_source(s) or isinstance(s, ast.Import | ast.ImportFrom) for s in statements):
+        return "a cell that only shows library source (tag it remove-input)"
+    return None
+
+
+def test_no_plumbing_on_the_pages(measured):
+    """A chapter opens with text, its set-up cell is folded away, and no visible cell is plumbing."""
+    problems = []
+    for file, page in measured.items():
+        if not (ROOT / f"{file}.ipynb").exists():
+            continue
+        first = page["firstCell"]
+        assert first is not None, f"{file}: no code cell on the page"
+        if first["inputShown"]:
+            problems.append(f"{file}: the first code cell's input is shown (tag it hide-input)")
+        if not first["textBefore"]:
+            problems.append(f"{file}: the page opens with a code cell, not with text")
+        for code in page["visibleInputs"]:
+            why = plumbing(code)
+            if why:
+                problems.append(f"{file}: {why}: {code.strip()[:120]!r}")
+    assert not problems, "\n".join(problems)
+
+
+def test_chapters_use_the_public_helpers():
+    """Chapters reach library source through erl.show_source and modules by name, not inspect."""
+    for notebook in sorted((ROOT / "book").glob("*.ipynb")):
+        for cell in json.loads(notebook.read_text())["cells"]:
+            source = "".join(cell["source"])
+            if cell["cell_type"] != "code":
+                continue
+            for banned in ("inspect.getmodule", "inspect.getsource", "import inspect"):
+                assert banned not in source, f"{notebook.name}: {banned} (use erl.show_source, from erl_lite import ...)"
+            if "show_source(" in source:
+                tags = cell.get("metadata", {}).get("tags", [])
+                assert "remove-input" in tags, f"{notebook.name}: a show_source cell without the remove-input tag"
