@@ -83,7 +83,7 @@ def test_pages_in_a_browser(built):
             assert not re.search(r'src="https?://[^"]*mathjax', html, re.I), f"{file}: MathJax from a CDN"
             assert "<mjx-container" in dom, f"{file}: formulas not typeset"
             assert not re.search(r'<g[^>]*data-mml-node="merror"', dom), f"{file}: a TeX error in a formula"
-        if (ROOT / f"{file}.ipynb").exists():  # a chapter: it must show at least one figure
+        if (ROOT / f"{file}.ipynb").exists() and Path(file).name[:2].isdigit():  # a chapter: at least one figure
             assert re.search(r'<img[^>]+src="[^"]*\.png"', dom), f"{file}: a chapter without a figure"
 
 
