@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-CELL_TIMEOUT = {"smoke": 600, "book": 900, "paper": None}
+CELL_TIMEOUT = {"smoke": 300, "book": 600, "paper": None}
 """Seconds a cell may run before its execution fails, per scale (None: no limit). At the book
 scale no cell needs 5 minutes on 2 cores (the slowest chapter, 5, takes about 5 minutes in all):
 the limit is twice that; the paper scale trains for hours."""
