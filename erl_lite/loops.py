@@ -49,7 +49,7 @@ def on_policy_loop(agent, run: TrainingState) -> None:
     """The loop of REINFORCE (Williams 1992):
 
         repeat until the budget is spent:
-            collect whole episodes with the current policy until batch_size steps
+            collect whole episodes with the current policy until steps_per_update steps
             agent.update(episodes): one gradient step on the batch, then discard it
             evaluate every eval_every steps (not counted)
 
@@ -62,7 +62,7 @@ def on_policy_loop(agent, run: TrainingState) -> None:
         run.evaluate(act)
     while run.step < run.steps:
         episodes, batch_steps = [], 0
-        while batch_steps < cfg.batch_size and run.step < run.steps:
+        while batch_steps < cfg.steps_per_update and run.step < run.steps:
             obs = run.reset_env()
             observations, actions, rewards = [], [], []
             terminated = truncated = False

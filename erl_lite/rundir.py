@@ -15,6 +15,7 @@ import hashlib
 import io
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 import pandas as pd
@@ -30,6 +31,8 @@ LEGACY_CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
 LEGACY_CONFIG_VALUES = {"raise_after_warmup": False}
 #: hyperparameters a kind of run used to record and no longer has (eTD3 and CEM-SAC never used parallel_eval)
 LEGACY_REMOVED = {"parallel_eval"}
+#: hyperparameters renamed since: old name -> new name (REINFORCE's batch_size counted environment steps)
+LEGACY_RENAMED = {"batch_size": "steps_per_update"}
 
 
 class CheckpointError(RuntimeError):
@@ -101,10 +104,9 @@ class RunDirectory:
         except json.JSONDecodeError as err:
             raise ValueError(f"{self.config_path} is not valid JSON ({err}); choose another output directory") from err
         wanted = to_json(config)
-        saved = with_legacy_values(saved, wanted)
+        saved = upgrade_config(saved, wanted)
         if saved != wanted:
-            keys = sorted(set(saved) | set(wanted))
-            diff = [f"{k}: saved {saved.get(k)!r}, asked {wanted.get(k)!r}" for k in keys if saved.get(k) != wanted.get(k)]
+            diff = config_diff(saved, wanted, "saved", "asked")
             raise ValueError(
                 f"{self.path} holds another run ({'; '.join(diff)}); a run directory is never "
                 "overwritten: choose another output directory, or delete this one"
@@ -221,11 +223,10 @@ class RunDirectory:
                 f"{self.checkpoint_path} is a checkpoint of {state.get('algo')!r}, not of {algo!r}"
             )
         if config is not None:
-            saved = with_legacy_values({k: v for k, v in to_json(state["config"]).items() if k != "steps"}, config)
             wanted = {k: v for k, v in to_json(config).items() if k != "steps"}
+            saved = upgrade_config({k: v for k, v in to_json(state["config"]).items() if k != "steps"}, wanted)
             if saved != wanted:
-                diff = [f"{k}: checkpoint {saved.get(k)!r}, config.json {wanted.get(k)!r}"
-                        for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
+                diff = config_diff(saved, wanted, "checkpoint", "config.json")
                 raise CheckpointError(f"{self.checkpoint_path} belongs to another configuration ({'; '.join(diff)}); "
                                       "move it away to start the run afresh")
             if not 0 < state["step"] <= config["steps"]:
@@ -240,10 +241,29 @@ class RunDirectory:
         atomic_write_text(self.done_path, "")
 
 
-def with_legacy_values(saved: dict, wanted: dict) -> dict:
-    """``saved`` with the hyperparameters it predates filled in as the run had them."""
-    missing = {k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in wanted and k not in saved}
-    return {k: v for k, v in {**saved, **missing}.items() if k in wanted or k not in LEGACY_REMOVED}
+def upgrade_config(saved: dict, fields: Iterable[str]) -> dict:
+    """A configuration an older version recorded, in this version's terms.
+
+    ``fields`` are the names this version's configuration has. Renamed hyperparameters get their
+    new name, the ones the run predates the value it ran with (LEGACY_CONFIG_VALUES), and the ones
+    since removed are dropped. The one place that knows the history of the config files.
+    """
+    fields = set(fields)
+    upgraded = {}
+    for key, value in saved.items():
+        new = LEGACY_RENAMED.get(key)
+        if key not in fields and new in fields and new not in saved:
+            key = new
+        if key in fields or key not in LEGACY_REMOVED:
+            upgraded[key] = value
+    missing = {k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in fields and k not in upgraded}
+    return {**upgraded, **missing}
+
+
+def config_diff(saved: dict, wanted: dict, saved_name: str, wanted_name: str) -> list[str]:
+    """``key: <saved_name> value, <wanted_name> value`` for each key where the two differ."""
+    return [f"{k}: {saved_name} {saved.get(k)!r}, {wanted_name} {wanted.get(k)!r}"
+            for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
 
 
 def read_curve_file(path: Path) -> pd.DataFrame:

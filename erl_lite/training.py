@@ -39,14 +39,14 @@ from .hybrids.erl import ERL, CEMSACConfig, ETD3Config, erl_loop
 from .loops import off_policy_loop, on_policy_loop
 from .rundir import (
     FINISHED,
-    LEGACY_CONFIG_VALUES,
-    LEGACY_REMOVED,
+    LEGACY_RENAMED,
     POLICY_FORMAT,
     RESUME,
     CheckpointError,
     RunDirectory,
     load_trusted,
     to_json,
+    upgrade_config,
 )
 from .session import EvalConfig, Recorder, TrainingState, derive_seeds
 
@@ -198,9 +198,10 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
     agent_fields, evaluation_fields = config_fields(spec.config), eval_fields(algo)
     unknown = sorted(set(overrides) - set(agent_fields) - set(evaluation_fields))
     if unknown:
+        renamed = [f"{old} is now {LEGACY_RENAMED[old]}" for old in unknown if LEGACY_RENAMED.get(old) in agent_fields]
         raise ValueError(
             f"unknown hyperparameter{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
-            f"for {algo}; valid: {', '.join(valid_overrides(algo))}"
+            f"for {algo}{' (' + '; '.join(renamed) + ')' if renamed else ''}; valid: {', '.join(valid_overrides(algo))}"
         )
     agent_kwargs = {k: coerce(k, v, agent_fields[k]) for k, v in overrides.items() if k in agent_fields}
     eval_kwargs = {k: coerce(k, v, evaluation_fields[k]) for k, v in overrides.items() if k in evaluation_fields}
@@ -370,8 +371,7 @@ def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
     state = load_trusted(run_dir.policy_path, POLICY_FORMAT)
     # older runs: without the fields they predate (read as they ran) and the ones since removed
     fields = config_fields(ALGORITHMS[config["algo"]].config)
-    config = {**{k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in fields}, **config}
-    config = {k: v for k, v in config.items() if k not in LEGACY_REMOVED}
+    config = upgrade_config(config, {*fields, "algo", "env", "steps", "seed", "label"})
     agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed", "label")}, config.get("label"))
     agent = make_agent(config["algo"], agent_config, env, config["seed"])
     try:

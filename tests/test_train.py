@@ -63,10 +63,10 @@ def test_defaults_are_those_of_the_specification():
 
 @pytest.mark.parametrize("algo", ["reinforce", "ddpg", "td3", "sac"])
 def test_same_seed_same_curve(algo):
-    extra = dict(batch_size=100) if algo == "reinforce" else {}
+    extra = dict(steps_per_update=100) if algo == "reinforce" else {}
     kwargs = {**FAST, **extra}
     if algo == "reinforce":
-        kwargs.pop("start_steps")
+        kwargs.pop("start_steps"), kwargs.pop("batch_size")
     a = erl.train(algo, PointEnv, steps=400, seed=3, progress=False, **kwargs)
     b = erl.train(algo, PointEnv, steps=400, seed=3, progress=False, **kwargs)
     c = erl.train(algo, PointEnv, steps=400, seed=4, progress=False, **kwargs)
@@ -257,3 +257,25 @@ def test_a_checkpoint_of_the_first_format_still_resumes_exactly(tmp_path):
     resumed = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
     cols = ["steps", "return_mean", "return_std"]
     pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
+
+
+def test_a_reinforce_run_from_before_the_rename_of_batch_size_still_loads_and_resumes(tmp_path):
+    # REINFORCE's environment steps per update were called batch_size; config.json files say so
+    kwargs = dict(steps=400, seed=0, progress=False, hidden_sizes=(16,), eval_every=100, eval_episodes=2,
+                  steps_per_update=100)
+    out = tmp_path / "run"
+    first = erl.train("reinforce", PointEnv, out=out, **kwargs)
+    config_path = out / "config.json"
+    config = json.loads(config_path.read_text())
+    config["batch_size"] = config.pop("steps_per_update")
+    config_path.write_text(json.dumps(config))
+    again = erl.train("reinforce", PointEnv, out=out, **kwargs)  # the same run, finished: not "another run"
+    pd.testing.assert_frame_equal(again.curve, first.curve)
+    assert again.config["steps_per_update"] == 100 and "batch_size" not in again.config
+    with pytest.raises(ValueError, match="steps_per_update: saved 100, asked 200"):
+        erl.train("reinforce", PointEnv, out=out, **{**kwargs, "steps_per_update": 200})
+
+
+def test_reinforce_names_the_new_name_of_batch_size():
+    with pytest.raises(ValueError, match="'batch_size' for reinforce \\(batch_size is now steps_per_update\\); valid: "):
+        erl.train("reinforce", PointEnv, steps=100, batch_size=100, progress=False)

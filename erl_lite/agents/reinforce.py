@@ -39,8 +39,9 @@ class ReinforceConfig(Validated):
         Adam learning rate of the value baseline V_phi.
     gamma : float, default 0.99
         Discount of the reward-to-go.
-    batch_size : int, default 2,000
-        Environment steps per policy update (whole episodes: the last one may run past it).
+    steps_per_update : int, default 2,000
+        Environment steps collected per policy update (whole episodes: the last one may run
+        past it). Not a mini-batch size: the off-policy agents' ``batch_size`` is one.
     baseline : {"value", "mean", "none"}, default "value"
         b(s_t): a learned V_phi(s_t), the batch mean of G_t, or nothing.
     value_updates : int, default 40
@@ -55,14 +56,14 @@ class ReinforceConfig(Validated):
     actor_lr: float = 1e-2
     critic_lr: float = 1e-3
     gamma: float = 0.99
-    batch_size: int = 2_000
+    steps_per_update: int = 2_000
     baseline: str = "value"
     value_updates: int = 40
     initial_log_std: float = -0.5
     normalize_advantages: bool = True
 
     valid: ClassVar[dict[str, str]] = {
-        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]", "batch_size": "[1, inf)",
+        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]", "steps_per_update": "[1, inf)",
         "value_updates": "[1, inf)", "initial_log_std": "(-inf, inf)",
     }
 
