@@ -23,8 +23,11 @@ bibtex_bibfiles:
 
 sphinx:
   # erl_lite.widgets: nbclient no longer stalls on the widget chapters; cache and timeout per scale
-  extra_extensions: [erl_lite.widgets]
+  # sphinx_proof: numbered pseudocode (prf:algorithm) and theorems; sphinx_exercise: exercises
+  # with solutions behind a toggle; graphviz: the diagrams, from book/diagrams/*.dot (Debian's dot)
+  extra_extensions: [erl_lite.widgets, sphinx_proof, sphinx_exercise, sphinx.ext.graphviz]
   config:
+    graphviz_output_format: svg
     bibtex_reference_style: author_year
     html_show_copyright: false
     suppress_warnings: ["mystnb.unknown_mime_type"]

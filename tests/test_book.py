@@ -140,6 +140,12 @@ const firstCell = first ? {
 } : null;
 const visibleInputs = [...document.querySelectorAll('article.bd-article div.cell .cell_input')]
   .filter((e) => !folded(e)).map((e) => (e.querySelector('pre') || e).textContent);
+// before anything is unfolded: an exercise's solution stays hidden until the reader asks
+const solutions = [...document.querySelectorAll('div.solution')].map((s) => ({
+  title: (s.querySelector('.admonition-title') || s).textContent.trim().slice(0, 80),
+  hidden: [...s.children].filter((c) => !c.classList.contains('admonition-title'))
+    .every((c) => c.getBoundingClientRect().height === 0),
+}));
 document.querySelectorAll('details').forEach((d) => { d.open = true; });
 const main = document.querySelector('article.bd-article') || document.querySelector('main');
 const style = getComputedStyle(main), box = main.getBoundingClientRect();
@@ -167,12 +173,13 @@ for (const p of document.querySelectorAll('div.highlight pre, .cell_input pre'))
   items.push({kind, right: r.right, width: r.width, scroll: p.scrollWidth, client: p.clientWidth,
               what: `longest line (${longest.length} characters): ${longest.trim()}`});
 }
-for (const i of document.querySelectorAll('img')) {
+for (const i of document.querySelectorAll('img, div.graphviz object')) {
   if (!shown(i)) continue;
   const r = i.getBoundingClientRect();
-  items.push({kind: 'figure', right: r.right, width: r.width, scroll: 0, client: 0, what: i.getAttribute('src')});
+  items.push({kind: 'figure', right: r.right, width: r.width, scroll: 0, client: 0,
+              what: i.getAttribute('src') || i.getAttribute('data')});
 }
-return {left, right, items, firstCell, visibleInputs,
+return {left, right, items, firstCell, visibleInputs, solutions,
         pageScroll: document.documentElement.scrollWidth, viewport: document.documentElement.clientWidth};
 """
 
@@ -274,3 +281,39 @@ def test_chapters_use_the_public_helpers():
             if "show_source(" in source:
                 tags = cell.get("metadata", {}).get("tags", [])
                 assert "remove-input" in tags, f"{notebook.name}: a show_source cell without the remove-input tag"
+
+
+# ---- the form of an algorithm page (Spinning Up's: pseudocode, code, exercises) ----
+
+ALGORITHM_CHAPTERS = [
+    "book/02_policy_gradient", "book/03_deterministic_policy_gradient", "book/04_td3", "book/05_sac",
+    "book/06_cem", "book/07_cem_rl", "book/08_etd3", "book/09_cem_sac",
+]
+#: the chapters that draw their scheme (who samples, who trains, what is shared)
+DIAGRAM_CHAPTERS = ["book/03_deterministic_policy_gradient", "book/07_cem_rl", "book/08_etd3", "book/09_cem_sac"]
+
+
+def test_algorithm_chapters_have_pseudocode_diagrams_and_exercises(built):
+    """Each algorithm chapter: a numbered pseudocode block (sphinx-proof), a diagram where asked
+    (Graphviz, SVG), exercises (sphinx-exercise) with a solution, one of which runs code on the page."""
+    problems = []
+    for file in ALGORITHM_CHAPTERS:
+        html = (built / "html" / f"{file}.html").read_text()
+        if 'class="proof algorithm' not in html:
+            problems.append(f"{file}: no pseudocode block (prf:algorithm)")
+        if file in DIAGRAM_CHAPTERS and 'class="graphviz' not in html:
+            problems.append(f"{file}: no diagram (graphviz)")
+        if 'class="exercise' not in html:
+            problems.append(f"{file}: no exercise block")
+        solutions = re.split(r'<div class="solution', html)[1:]
+        if not solutions:
+            problems.append(f"{file}: no solution block")
+        elif not any('class="cell' in s.split('<div class="exercise')[0] for s in solutions):
+            problems.append(f"{file}: no solution runs code on the page (a coding exercise)")
+    assert not problems, "\n".join(problems)
+
+
+def test_solutions_are_hidden_until_asked(measured):
+    problems = [f"{file}: solution shown before it is asked for: {s['title']}"
+                for file, page in measured.items() for s in page["solutions"] if not s["hidden"]]
+    assert not problems, "\n".join(problems)

@@ -32,7 +32,7 @@ jobs:
           python-version: "3.11"
           cache: pip
       - name: System packages (off-screen MuJoCo rendering)
-        run: sudo apt-get update -qq && sudo apt-get install -y -qq libegl1 >/dev/null
+        run: sudo apt-get update -qq && sudo apt-get install -y -qq libegl1 graphviz >/dev/null
       - name: Python packages
         run: python -m pip install -r requirements.txt
       - name: Build the book (every chapter executes at the book scale)
