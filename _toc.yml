@@ -5,6 +5,7 @@ parts:
   - caption: Getting started
     chapters:
       - file: book/running
+      - file: book/notation
   - caption: "Part I: Reinforcement learning for continuous control"
     chapters:
       - file: book/01_continuous_control
