@@ -31,6 +31,8 @@ def toc_files() -> list[str]:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> Path:
+    if os.environ.get("ERL_LITE_BOOK_BUILD"):  # measure a build you made (its _build directory)
+        return Path(os.environ["ERL_LITE_BOOK_BUILD"])
     out = tmp_path_factory.mktemp("book")
     env = {**os.environ, "ERL_LITE_SCALE": "smoke", "MUJOCO_GL": "egl"}
     result = subprocess.run(
