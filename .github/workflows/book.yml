@@ -31,7 +31,7 @@ jobs:
         with:
           python-version: "3.11"
           cache: pip
-      - name: System packages (off-screen MuJoCo rendering)
+      - name: System packages (off-screen MuJoCo rendering; Graphviz draws the diagrams)
         run: sudo apt-get update -qq && sudo apt-get install -y -qq libegl1 graphviz >/dev/null
       - name: Python packages
         run: python -m pip install -r requirements.txt
