@@ -1,17 +1,21 @@
-"""Comparing methods as the thesis does: final performance over seeds and Student's t-test.
+"""Comparing methods as the thesis does: final performance over seeds, Student's t-test.
 
     comparison = erl.compare("runs/hopper", budget=100_000, reference="td3")
-    comparison.table          # one row per (env, algo): n, mean, sd, p-values, IQM and its CI
+    comparison.table   # one row per (env, algo): n, mean, sd, p-values, IQM, range
     print(comparison.to_markdown())
-    comparison.figure()       # learning curves, one panel per task
+    comparison.figure()  # learning curves, one panel per task
 
-The final performance of a run is its last evaluation at or before the budget (thesis 4.2:
-the average return of the evaluation episodes). Per method and task, the table gives the mean
-and standard deviation over seeds, the p-values of Student's two-sample t-test (equal
-variances, as in the thesis) and of Welch's test against the reference method, and the
-interquartile mean (the mean of the middle half of the seeds, ``scipy.stats.trim_mean(x,
-0.25)``) with a 95% percentile-bootstrap confidence interval, the summary that Agarwal et al.
-(2021) recommend for few seeds.
+The final performance of a run is its last evaluation at or before the budget (thesis
+4.2: the average return of the evaluation episodes). Per method and task, the table
+gives the mean and standard deviation over seeds, the p-values of Student's two-sample
+t-test (equal variances, as in the thesis) and of Welch's test against the reference
+method, the range (min, max) of the runs, and the interquartile mean (the mean of the
+middle half of the seeds, ``scipy.stats.trim_mean(x, 0.25)``) with a 95%
+percentile-bootstrap confidence interval, the summary that Agarwal et al. (2021)
+recommend. Both need runs: the IQM trims no run below ``IQM_MIN_RUNS`` (it is then the
+mean), and the bootstrap interval covers the true value far less often than it says
+below ``CI_MIN_RUNS`` (75% instead of 95% at three runs). The printed tables say so and
+give the mean and the range there instead.
 """
 
 from __future__ import annotations
@@ -32,24 +36,50 @@ from .rundir import read_curve_file
 from .training import ALGORITHMS
 
 ALPHA = 0.05  # the significance level of the marks in the tables
+# trim_mean(x, 0.25) drops int(n / 4) runs at each end: with fewer than 4 it drops none
+IQM_MIN_RUNS = 4
+# the 95% percentile-bootstrap interval of the IQM covers the true value of normal
+# samples 75% of the time at n = 3, 91% at n = 5, 94% at n = 10 (tests/test_stats.py
+# measures it)
+CI_MIN_RUNS = 10
+
+CURVE_COLUMNS = ["steps", "return_mean", "length_mean", "updates", "wall_time"]
+RESULT_COLUMNS = [
+    "algo",
+    "env",
+    "seed",
+    "budget",
+    "finished",
+    *CURVE_COLUMNS,
+    "episodes",
+    "run",
+]
 
 
 def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     """Every run directory under ``paths`` (at any depth), one row per evaluation.
 
-    Columns: algo (the method: the run's label if it was given one, e.g. a compute-matched
-    baseline, else its algorithm), env, seed, budget (the run's ``steps``), finished, steps,
-    return_mean, length_mean (mean evaluation episode length), updates (gradient updates made
-    so far), episodes (evaluation episodes per point), wall_time (seconds of training when the evaluation was made), run (the
-    directory). Runs made before episode lengths and updates were recorded have NaN there.
-    Directories without a curve yet are skipped; a run found twice counts once.
+    Columns: algo (the method: the run's label if it was given one, e.g. a
+    compute-matched baseline, else its algorithm), env, seed, budget (the run's
+    ``steps``), finished, steps, return_mean, length_mean (mean evaluation episode
+    length), updates (gradient updates made so far), wall_time (seconds of training when
+    the evaluation was made), episodes (evaluation episodes per point), run (the
+    directory). Runs made before episode lengths and updates were recorded have NaN
+    there. Directories without a curve yet are skipped; a run found twice counts once.
     """
-    roots = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+    if isinstance(paths, (str, Path)):
+        roots = [Path(paths)]
+    else:
+        roots = [Path(p) for p in paths]
     for root in roots:
         if not root.is_dir():
-            raise ValueError(f"{root} is not a directory of runs (give a sweep's --out directory)")
+            raise ValueError(
+                f"{root} is not a directory of runs (give a sweep's --out directory)"
+            )
     frames = []
-    config_paths = sorted({p.resolve() for root in roots for p in root.rglob("config.json")})
+    config_paths = sorted(
+        {p.resolve() for root in roots for p in root.rglob("config.json")}
+    )
     for config_path in config_paths:
         run_dir = config_path.parent
         curve_path = run_dir / "curve.csv"
@@ -61,33 +91,52 @@ def load_results(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
             if missing:
                 raise ValueError(f"it lacks {', '.join(missing)}")
         except (ValueError, UnicodeDecodeError) as err:
-            raise ValueError(f"{config_path} is not a run's configuration ({err}); repair or remove that run directory") from None
+            raise ValueError(
+                f"{config_path} is not a run's configuration ({err}); repair or "
+                "remove that run directory"
+            ) from None
         curve = read_curve_file(curve_path)
         if curve.empty:
             continue
-        frames.append(curve[["steps", "return_mean", "length_mean", "updates", "wall_time"]].assign(
-            algo=config.get("label") or config["algo"], env=config["env"], seed=int(config["seed"]), budget=int(config["steps"]),
-            finished=(run_dir / "done").exists(), episodes=int(config.get("eval_episodes", 10)), run=str(run_dir)))
+        frames.append(
+            curve[CURVE_COLUMNS].assign(
+                algo=config.get("label") or config["algo"],
+                env=config["env"],
+                seed=int(config["seed"]),
+                budget=int(config["steps"]),
+                finished=(run_dir / "done").exists(),
+                episodes=int(config.get("eval_episodes", 10)),
+                run=str(run_dir),
+            )
+        )
     if not frames:
-        raise ValueError(f"no run directory with a curve under {', '.join(map(str, roots))}")
-    columns = ["algo", "env", "seed", "budget", "finished", "steps", "return_mean", "length_mean", "updates", "wall_time", "episodes", "run"]
-    return pd.concat(frames, ignore_index=True)[columns]
+        raise ValueError(
+            f"no run directory with a curve under {', '.join(map(str, roots))}"
+        )
+    return pd.concat(frames, ignore_index=True)[RESULT_COLUMNS]
 
 
-def final_performance(results: pd.DataFrame, budget: int) -> tuple[pd.DataFrame, list[str]]:
+def final_performance(
+    results: pd.DataFrame, budget: int
+) -> tuple[pd.DataFrame, list[str]]:
     """The last evaluation at or before ``budget`` of every run that got there.
 
-    Returns the per-run table (algo, env, seed, steps, final, length, updates, peak, drop)
-    and the runs left out because they have not reached the budget yet. ``length`` and
-    ``updates`` are those of the final evaluation; ``peak`` is the best evaluation up to the
-    budget and ``drop`` the largest fall of the curve below its running peak (``largest_drop``).
+    Returns the per-run table (algo, env, seed, steps, final, length, updates, peak,
+    drop, run) and the runs left out because they have not reached the budget yet.
+    ``length`` and ``updates`` are those of the final evaluation; ``peak`` is the best
+    evaluation up to the budget and ``drop`` the largest fall of the curve below its
+    running peak (``largest_drop``).
     """
     rows, incomplete = [], []
     for run, curve in results.groupby("run", sort=True):
         first = curve.iloc[0]
         last_step = int(curve["steps"].max())
-        if first["finished"] and last_step != first["budget"]:  # a finished run's curve ends at its budget
-            incomplete.append(f"{Path(run).name} (finished, but its curve.csv ends at step {last_step} of {first['budget']}: damaged)")
+        # a finished run's curve ends at its budget
+        if first["finished"] and last_step != first["budget"]:
+            incomplete.append(
+                f"{Path(run).name} (finished, but its curve.csv ends at step "
+                f"{last_step} of {first['budget']}: damaged)"
+            )
             continue
         if last_step < budget:
             incomplete.append(f"{Path(run).name} (at {last_step} of {budget} steps)")
@@ -95,41 +144,102 @@ def final_performance(results: pd.DataFrame, budget: int) -> tuple[pd.DataFrame,
         before = curve[curve["steps"] <= budget].sort_values("steps")
         last = before.iloc[-1]
         returns = before["return_mean"].to_numpy()
-        rows.append({"algo": first["algo"], "env": first["env"], "seed": int(first["seed"]), "steps": int(last["steps"]),
-                     "final": float(last["return_mean"]), "length": float(last["length_mean"]), "updates": float(last["updates"]),
-                     "peak": float(returns.max()), "drop": largest_drop(returns)})
+        rows.append(
+            {
+                "algo": first["algo"],
+                "env": first["env"],
+                "seed": int(first["seed"]),
+                "steps": int(last["steps"]),
+                "final": float(last["return_mean"]),
+                "length": float(last["length_mean"]),
+                "updates": float(last["updates"]),
+                "peak": float(returns.max()),
+                "drop": largest_drop(returns),
+                "run": str(run),
+            }
+        )
     return pd.DataFrame(rows, columns=FINAL_COLUMNS), incomplete
 
 
-FINAL_COLUMNS = ["algo", "env", "seed", "steps", "final", "length", "updates", "peak", "drop"]
+FINAL_COLUMNS = [
+    "algo",
+    "env",
+    "seed",
+    "steps",
+    "final",
+    "length",
+    "updates",
+    "peak",
+    "drop",
+    "run",
+]
 
 
 def largest_drop(returns) -> float:
-    """The stability figure of a learning curve: the largest fall of the evaluation return
-    below its running peak, max_t (max_{s <= t} R_s - R_t) (0 for a curve that never falls)."""
+    """The stability figure of a learning curve: the largest fall of the evaluation
+    return below its running peak, max_t (max_{s <= t} R_s - R_t) (0 for a curve that
+    never falls)."""
     returns = np.asarray(returns, dtype=float)
     if returns.size == 0:
         return float("nan")
     return float(np.max(np.maximum.accumulate(returns) - returns))
 
 
-def iqm_with_ci(values: np.ndarray, confidence: float = 0.95, resamples: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
-    """The interquartile mean and its percentile-bootstrap confidence interval."""
+def iqm_with_ci(
+    values: np.ndarray, confidence: float = 0.95, resamples: int = 10_000, seed: int = 0
+) -> tuple[float, float, float]:
+    """The interquartile mean and its percentile-bootstrap confidence interval.
+
+    Below ``IQM_MIN_RUNS`` values the IQM is the plain mean, and below ``CI_MIN_RUNS``
+    the interval covers far less often than ``confidence`` says: ``robust_summary``
+    labels both.
+    """
     values = np.asarray(values, dtype=float)
     iqm = float(stats.trim_mean(values, 0.25))
     if len(values) < 2 or np.all(values == values[0]):
         return iqm, iqm, iqm
-    result = stats.bootstrap((values,), lambda x, axis=-1: stats.trim_mean(x, 0.25, axis=axis), confidence_level=confidence,
-                             n_resamples=resamples, method="percentile", rng=np.random.default_rng(seed))
-    return iqm, float(result.confidence_interval.low), float(result.confidence_interval.high)
+    result = stats.bootstrap(
+        (values,),
+        lambda x, axis=-1: stats.trim_mean(x, 0.25, axis=axis),
+        confidence_level=confidence,
+        n_resamples=resamples,
+        method="percentile",
+        rng=np.random.default_rng(seed),
+    )
+    return (
+        iqm,
+        float(result.confidence_interval.low),
+        float(result.confidence_interval.high),
+    )
+
+
+def robust_summary(
+    n: int, iqm: float, low: float, high: float, least: float, most: float
+) -> str:
+    """The IQM cell of a table, labelled as what it is at ``n`` runs.
+
+    - n >= CI_MIN_RUNS: "IQM 12.0 [10.1, 13.9] (95% bootstrap CI, n=10)";
+    - IQM_MIN_RUNS <= n < CI_MIN_RUNS:
+      "IQM 12.0 of n=5, range [9.0, 15.0] (a bootstrap CI needs n≥10)";
+    - n < IQM_MIN_RUNS: "mean 12.0 of n=3 (IQM needs n≥4), range [9.0, 15.0]".
+    """
+    if n >= CI_MIN_RUNS:
+        return f"IQM {iqm:.1f} [{low:.1f}, {high:.1f}] (95% bootstrap CI, n={n})"
+    spread = f", range [{least:.1f}, {most:.1f}]" if n > 1 else ""
+    if n >= IQM_MIN_RUNS:
+        needs = f"(a bootstrap CI needs n≥{CI_MIN_RUNS})"
+        return f"IQM {iqm:.1f} of n={n}{spread} {needs}"
+    return f"mean {iqm:.1f} of n={n} (IQM needs n≥{IQM_MIN_RUNS}){spread}"
 
 
 def t_tests(values: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
-    """p-values of Student's (equal variances) and Welch's two-sample t-tests, two-sided."""
+    """p-values of Student's (equal variances) and Welch's two-sample t-tests,
+    two-sided."""
     if len(values) < 2 or len(reference) < 2:
         return float("nan"), float("nan")
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # identical samples: p is nan, not an error
+        # identical samples: p is nan, not an error
+        warnings.simplefilter("ignore", RuntimeWarning)
         student = stats.ttest_ind(values, reference, equal_var=True).pvalue
         welch = stats.ttest_ind(values, reference, equal_var=False).pvalue
     return float(student), float(welch)
@@ -142,10 +252,12 @@ class Comparison:
     Attributes
     ----------
     table : pandas.DataFrame
-        One row per (env, algo): n, mean, sd, student_p, welch_p (against ``reference``),
-        significant (Student's p < 0.05), iqm, iqm_low, iqm_high, and the means over seeds of
-        the final evaluation's episode length (length), the gradient updates made (updates)
-        and the stability figure (drop: the largest fall below the running peak).
+        One row per (env, algo): n, mean, sd, student_p, welch_p (against
+        ``reference``), significant (Student's p < 0.05), iqm, iqm_low, iqm_high (the
+        bootstrap interval, meaningful from ``CI_MIN_RUNS`` runs on), min and max of the
+        runs, and the means over seeds of the final evaluation's episode length
+        (length), the gradient updates made (updates) and the stability figure (drop:
+        the largest fall below the running peak).
     final : pandas.DataFrame
         The final performance of every run (see ``final_performance``).
     budget : int
@@ -164,10 +276,14 @@ class Comparison:
     results: pd.DataFrame | None = None
 
     def wide(self, markdown: bool = False) -> pd.DataFrame:
-        """The thesis' layout: a row per task, a column per method (mean ± SD, p against the reference)."""
+        """The thesis' layout: a row per task, a column per method (mean ± SD, p
+        against the reference)."""
         out = {}
         for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
-            cell = f"{row['mean']:.1f} ± {row['sd']:.1f}" if row["n"] > 1 else f"{row['mean']:.1f}"
+            if row["n"] > 1:
+                cell = f"{row['mean']:.1f} ± {row['sd']:.1f}"
+            else:
+                cell = f"{row['mean']:.1f}"
             if algo != self.reference and np.isfinite(row["student_p"]):
                 mark = "*" if row["significant"] else ""
                 cell += f" (p={row['student_p']:.3f}{mark}, Welch {row['welch_p']:.3f})"
@@ -177,54 +293,135 @@ class Comparison:
         return pd.DataFrame.from_dict(out, orient="index").fillna("")
 
     def iqm_wide(self) -> pd.DataFrame:
+        """Per task and method: the IQM with its interval, or, with too few runs for
+        them, the mean and the range, each labelled (``robust_summary``)."""
         out = {}
         for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
-            out.setdefault(env, {})[algo] = f"{row['iqm']:.1f} [{row['iqm_low']:.1f}, {row['iqm_high']:.1f}]"
+            out.setdefault(env, {})[algo] = robust_summary(
+                int(row["n"]),
+                row["iqm"],
+                row["iqm_low"],
+                row["iqm_high"],
+                row["min"],
+                row["max"],
+            )
         return pd.DataFrame.from_dict(out, orient="index").fillna("")
 
+    def iqm_caption(self) -> str:
+        """The heading of ``iqm_wide``: what its cells are at the numbers of runs
+        present."""
+        counts = sorted({int(n) for n in self.table["n"]})
+        text = (
+            "Interquartile mean (IQM: the mean of the middle half of the runs) with "
+            "its "
+            f"95% percentile-bootstrap interval, from n={CI_MIN_RUNS} runs on"
+        )
+        if counts[0] < CI_MIN_RUNS:
+            text += (
+                f". Here n={'/'.join(map(str, counts))}: below n={IQM_MIN_RUNS} the "
+                "IQM trims no run (it is the mean), and below "
+                f"n={CI_MIN_RUNS} the bootstrap "
+                "interval covers the true value far less often than 95% (about 75% at "
+                "n=3), so the cells give the range [min, max] of the runs instead"
+            )
+        return text + ":"
+
     def stability_wide(self) -> pd.DataFrame:
-        """Per task and method: the largest drop after the peak, the final episode length and the
-        gradient updates (means over seeds; "?" for runs that predate the record)."""
+        """Per task and method: the largest drop after the peak, the final episode
+        length and the gradient updates (means over seeds; "?" for runs that predate
+        the record)."""
         out = {}
         for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
             length = f"{row['length']:.0f}" if np.isfinite(row["length"]) else "?"
-            updates = f"{row['updates'] / 1000:.0f}k" if np.isfinite(row["updates"]) else "?"
-            out.setdefault(env, {})[algo] = f"drop {row['drop']:.0f}, length {length}, updates {updates}"
+            if np.isfinite(row["updates"]):
+                updates = f"{row['updates'] / 1000:.0f}k"
+            else:
+                updates = "?"
+            out.setdefault(env, {})[algo] = (
+                f"drop {row['drop']:.0f}, length {length}, updates {updates}"
+            )
         return pd.DataFrame.from_dict(out, orient="index").fillna("")
 
     def caption(self) -> str:
-        episodes = sorted(set(self.results["episodes"])) if self.results is not None and "episodes" in self.results else []
+        episodes = []
+        if self.results is not None and "episodes" in self.results:
+            episodes = sorted(set(self.results["episodes"]))
         of = f" ({'/'.join(map(str, episodes))} episodes)" if episodes else ""
-        text = (f"Final performance at {self.budget:,} steps: mean ± SD over seeds of the last evaluation{of} at or before "
-                f"the budget; p: two-sided Student's t-test against {self.reference} (and Welch's); * p < {ALPHA}.")
+        text = (
+            f"Final performance at {self.budget:,} steps: mean ± SD over seeds of the "
+            "last "
+            f"evaluation{of} at or before the budget; p: two-sided Student's t-test "
+            f"against {self.reference} (and Welch's); * p < {ALPHA}."
+        )
         if self.incomplete:
             text += f" Left out (budget not reached): {', '.join(self.incomplete)}."
         return text
 
     def to_string(self) -> str:
-        return "\n\n".join([self.caption(), self.wide().to_string(), "Interquartile mean [95% bootstrap CI]:", self.iqm_wide().to_string(),
-                            STABILITY_CAPTION, self.stability_wide().to_string()])
+        return "\n\n".join(
+            [
+                self.caption(),
+                self.wide().to_string(),
+                self.iqm_caption(),
+                self.iqm_wide().to_string(),
+                STABILITY_CAPTION,
+                self.stability_wide().to_string(),
+            ]
+        )
 
     def to_markdown(self) -> str:
-        return "\n\n".join([self.caption(), markdown_table(self.wide(markdown=True), "task"), "Interquartile mean [95% bootstrap CI]:",
-                            markdown_table(self.iqm_wide(), "task"), STABILITY_CAPTION, markdown_table(self.stability_wide(), "task")])
+        return "\n\n".join(
+            [
+                self.caption(),
+                markdown_table(self.wide(markdown=True), "task"),
+                self.iqm_caption(),
+                markdown_table(self.iqm_wide(), "task"),
+                STABILITY_CAPTION,
+                markdown_table(self.stability_wide(), "task"),
+            ]
+        )
 
-    def figure(self, width: float = 5.0) -> plt.Figure:
-        """The learning curves: one panel per task, a line and a band of one SD per method."""
+    def figure(self, width: float = 5.0, per_seed: bool = True) -> plt.Figure:
+        """The learning curves: one panel per task, a line and a band of one SD per
+        method and, with ``per_seed``, each run's own curve as a thin line of its
+        method's colour."""
         envs = list(dict.fromkeys(self.table["env"]))
-        fig, axes = plt.subplots(1, len(envs), figsize=(width * len(envs), 3.8), squeeze=False)
+        fig, axes = plt.subplots(
+            1, len(envs), figsize=(width * len(envs), 3.8), squeeze=False
+        )
         for ax, env in zip(axes[0], envs, strict=True):
-            part = self.results[(self.results["env"] == env) & (self.results["steps"] <= self.budget)]
-            runs = {algo: [c[["steps", "return_mean"]] for _, c in part[part["algo"] == algo].groupby("run")]
-                    for algo in ordered_methods(part["algo"])}
+            part = self.results[
+                (self.results["env"] == env) & (self.results["steps"] <= self.budget)
+            ]
+            runs = {
+                algo: [
+                    c[["steps", "return_mean"]]
+                    for _, c in part[part["algo"] == algo].groupby("run")
+                ]
+                for algo in ordered_methods(part["algo"])
+            }
             plot_learning_curves(runs, ax=ax, title=env)
+            if per_seed:
+                colours = [line.get_color() for line in ax.get_lines()]
+                for colour, curves in zip(colours, runs.values(), strict=True):
+                    for curve in curves:
+                        ax.plot(
+                            curve["steps"],
+                            curve["return_mean"],
+                            color=colour,
+                            linewidth=0.6,
+                            alpha=0.6,
+                        )
         fig.tight_layout()
         return fig
 
 
-STABILITY_CAPTION = ("Stability and cost, means over seeds: drop, the largest fall of the evaluation return below its running "
-                     "peak; length, the final evaluation's mean episode length; updates, the gradient updates (critic "
-                     "mini-batches) made by the budget.")
+STABILITY_CAPTION = (
+    "Stability and cost, means over seeds: drop, the largest fall of the "
+    "evaluation return below its running peak; length, the final "
+    "evaluation's mean episode length; updates, the gradient updates "
+    "(critic mini-batches) made by the budget."
+)
 
 
 def markdown_table(frame: pd.DataFrame, index_name: str) -> str:
@@ -238,18 +435,26 @@ def markdown_table(frame: pd.DataFrame, index_name: str) -> str:
 def ordered_methods(algos) -> list[str]:
     """The methods present, in the order of the algorithm table (then any others)."""
     present = list(dict.fromkeys(algos))
-    return [a for a in ALGORITHMS if a in present] + [a for a in present if a not in ALGORITHMS]
+    return [a for a in ALGORITHMS if a in present] + [
+        a for a in present if a not in ALGORITHMS
+    ]
 
 
-def compare(path: str | Path | Sequence[str | Path] | pd.DataFrame, budget: int | None = None, reference: str | None = None) -> Comparison:
-    """Final performance per method and task, with t-tests against ``reference`` and the IQM.
+def compare(
+    path: str | Path | Sequence[str | Path] | pd.DataFrame,
+    budget: int | None = None,
+    reference: str | None = None,
+) -> Comparison:
+    """Final performance per method and task, with t-tests against ``reference`` and
+    the IQM.
 
     Parameters
     ----------
     path : path, list of paths, or DataFrame
         Directories of run directories (a sweep's ``out``), or ``load_results``' table.
     budget : int, optional
-        Compare at this many environment steps; default: the smallest budget of the runs.
+        Compare at this many environment steps; default: the smallest budget of the
+        runs.
     reference : str, optional
         The method the others are tested against; default: the first present in
         ``erl_lite.ALGORITHMS`` order (TD3 before SAC before the hybrids).
@@ -261,28 +466,72 @@ def compare(path: str | Path | Sequence[str | Path] | pd.DataFrame, budget: int 
     results = path if isinstance(path, pd.DataFrame) else load_results(path)
     if budget is None:
         budget = int(results["budget"].min())
-    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget <= 0:
+    if (
+        isinstance(budget, bool)
+        or not isinstance(budget, (int, np.integer))
+        or budget <= 0
+    ):
         raise ValueError(f"budget must be a positive number of steps, got {budget!r}")
     final, incomplete = final_performance(results, int(budget))
     if final.empty:
-        raise ValueError(f"no run has reached {budget:,} steps yet; runs: {', '.join(incomplete)}")
+        raise ValueError(
+            f"no run has reached {budget:,} steps yet; runs: {', '.join(incomplete)}"
+        )
     methods = ordered_methods(final["algo"])
     reference = reference or methods[0]
     if reference not in methods:
-        raise ValueError(f"reference {reference!r} has no run at this budget; methods: {', '.join(methods)}")
+        raise ValueError(
+            f"reference {reference!r} has no run at this budget; methods: "
+            f"{', '.join(methods)}"
+        )
     rows = []
     for env in dict.fromkeys(final["env"]):
         here = final[final["env"] == env]
         ref_values = here.loc[here["algo"] == reference, "final"].to_numpy()
         for algo in ordered_methods(here["algo"]):
             values = here.loc[here["algo"] == algo, "final"].to_numpy()
-            student, welch = t_tests(values, ref_values) if algo != reference else (float("nan"), float("nan"))
+            if algo != reference:
+                student, welch = t_tests(values, ref_values)
+            else:
+                student, welch = float("nan"), float("nan")
             iqm, low, high = iqm_with_ci(values)
             runs = here[here["algo"] == algo]
-            rows.append({"env": env, "algo": algo, "n": len(values), "mean": values.mean(), "sd": values.std(ddof=1) if len(values) > 1 else float("nan"),
-                         "student_p": student, "welch_p": welch, "significant": bool(student < ALPHA), "iqm": iqm, "iqm_low": low, "iqm_high": high,
-                         "length": runs["length"].mean(), "updates": runs["updates"].mean(), "drop": runs["drop"].mean()})
-    return Comparison(pd.DataFrame(rows), final, int(budget), reference, incomplete, results)
+            sd = values.std(ddof=1) if len(values) > 1 else float("nan")
+            rows.append(
+                {
+                    "env": env,
+                    "algo": algo,
+                    "n": len(values),
+                    "mean": values.mean(),
+                    "sd": sd,
+                    "student_p": student,
+                    "welch_p": welch,
+                    "significant": bool(student < ALPHA),
+                    "iqm": iqm,
+                    "iqm_low": low,
+                    "iqm_high": high,
+                    "min": values.min(),
+                    "max": values.max(),
+                    "length": runs["length"].mean(),
+                    "updates": runs["updates"].mean(),
+                    "drop": runs["drop"].mean(),
+                }
+            )
+    return Comparison(
+        pd.DataFrame(rows), final, int(budget), reference, incomplete, results
+    )
 
 
-__all__ = ["ALPHA", "Comparison", "compare", "final_performance", "iqm_with_ci", "largest_drop", "load_results", "t_tests"]
+__all__ = [
+    "ALPHA",
+    "CI_MIN_RUNS",
+    "Comparison",
+    "IQM_MIN_RUNS",
+    "compare",
+    "final_performance",
+    "iqm_with_ci",
+    "largest_drop",
+    "load_results",
+    "robust_summary",
+    "t_tests",
+]
