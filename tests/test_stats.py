@@ -45,9 +45,9 @@ def write_run(root, algo, env, seed, curve, budget, done=True):
 
 @pytest.fixture
 def results(tmp_path):
-    """td3 ends at 100, 110, 120; sac at 200, 220, 240 (its 1,000-step evaluation is past
-    the budget of 900 for seed 0); etd3 evaluates at its own generation steps; one sac run
-    is unfinished."""
+    """td3 ends at 100, 110, 120; sac at 200, 220, 240 (its 1,000-step evaluation is
+    past the budget of 900 for seed 0); etd3 evaluates at its own generation steps; one
+    sac run is unfinished."""
     for seed, final in enumerate([100.0, 110.0, 120.0]):
         write_run(
             tmp_path,
@@ -323,8 +323,8 @@ def test_few_runs_are_labelled_as_what_they_are(results):
 
 def test_the_thresholds_the_labels_use():
     """IQM_MIN_RUNS: the fewest runs the IQM trims; CI_MIN_RUNS: the bootstrap
-    interval's coverage, measured on normal samples, is far below 95% at 3 runs and close
-    at 10."""
+    interval's coverage, measured on normal samples, is far below 95% at 3 runs and
+    close at 10."""
     rng = np.random.default_rng(0)
     assert IQM_MIN_RUNS == min(n for n in range(1, 20) if int(0.25 * n) >= 1)
 
