@@ -277,8 +277,10 @@ class Comparison:
 
     def wide(self, markdown: bool = False) -> pd.DataFrame:
         """The thesis' layout: a row per task, a column per method (mean ± SD, p
-        against the reference)."""
+        against the reference). The number of runs n is in the column's name where
+        every task has the same n of that method, else in each cell."""
         out = {}
+        runs = self.table.groupby("algo")["n"].nunique()
         for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
             if row["n"] > 1:
                 cell = f"{row['mean']:.1f} ± {row['sd']:.1f}"
@@ -289,7 +291,11 @@ class Comparison:
                 cell += f" (p={row['student_p']:.3f}{mark}, Welch {row['welch_p']:.3f})"
                 if markdown and row["significant"]:
                     cell = f"**{cell}**"
-            out.setdefault(env, {})[f"{algo} (n={int(row['n'])})"] = cell
+            if runs[algo] == 1:
+                column = f"{algo} (n={int(row['n'])})"
+            else:
+                column, cell = algo, f"{cell} (n={int(row['n'])})"
+            out.setdefault(env, {})[column] = cell
         return pd.DataFrame.from_dict(out, orient="index").fillna("")
 
     def iqm_wide(self) -> pd.DataFrame:

@@ -152,7 +152,7 @@ def test_tables_as_text_markdown_and_figure(results):
     comparison = erl.compare(results, reference="td3")
     text = comparison.to_string()
     assert (
-        "td3 (n=3)" in text
+        "sac (n=3)" in text
         and "220.0 ± 20.0 (p=" in text
         and "*" in text
         and "Interquartile mean" in text
@@ -291,6 +291,14 @@ def test_lengths_updates_and_stability_are_read_from_new_curves(tmp_path):
     )
     assert table.loc["td3-3updates", "updates"] == 450.0
     assert "drop 15, length 50, updates 0k" in comparison.to_string()
+
+
+def test_a_method_with_another_n_on_another_task_says_n_in_each_cell(results):
+    wide = erl.compare(results).wide()
+    # td3 has 3 runs on Hopper-v5 and 1 on Walker2d-v5; sac and etd3 run on Hopper only
+    assert "td3" in wide.columns and "sac (n=3)" in wide.columns
+    assert wide.loc["Walker2d-v5", "td3"] == "7.0 (n=1)"
+    assert wide.loc["Hopper-v5", "td3"] == "110.0 ± 10.0 (n=3)"
 
 
 def test_few_runs_are_labelled_as_what_they_are(results):
