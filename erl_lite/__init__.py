@@ -1,10 +1,12 @@
-"""erl_lite: the library of the book *Evolutionary Reinforcement Learning for Continuous Control*.
+"""erl_lite: the library of the book *Evolutionary Reinforcement Learning for Continuous
+Control*.
 
     import erl_lite as erl
     run = erl.train("td3", "Pendulum-v1", steps=15_000, seed=0)
     run.curve            # steps, return_mean, return_std, wall_time
     erl.evaluate(run.policy, "Pendulum-v1", episodes=10, seed=100)
-    erl.sweep("td3,sac", "Hopper-v5", seeds="0-9", steps=1_000_000, out="runs/hopper", jobs=4)
+    erl.sweep("td3,sac", "Hopper-v5", seeds="0-9", steps=1_000_000,
+              out="runs/hopper", jobs=4)
     print(erl.compare("runs/hopper").to_markdown())
 """
 
@@ -12,7 +14,8 @@ from __future__ import annotations
 
 import os
 
-if "DISPLAY" not in os.environ:  # no screen: MuJoCo renders off-screen through EGL (before mujoco is imported)
+# no screen: MuJoCo renders off-screen through EGL (before mujoco is imported)
+if "DISPLAY" not in os.environ:
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .agents.ddpg import DDPG, DDPGConfig
@@ -38,7 +41,8 @@ SCALES = ("smoke", "book", "paper")
 
 
 def scale() -> str:
-    """The experiment scale of the chapters: ``ERL_LITE_SCALE`` = smoke | book (default) | paper."""
+    """The experiment scale of the chapters: ``ERL_LITE_SCALE`` = smoke | book (default)
+    | paper."""
     value = os.environ.get("ERL_LITE_SCALE", "book").strip().lower() or "book"
     if value not in SCALES:
         raise ValueError(f"ERL_LITE_SCALE must be one of {', '.join(SCALES)}; got {value!r}")

@@ -1,14 +1,16 @@
 """The command line.
 
     python -m erl_lite run ALGO ENV --steps N --seed S --out DIR [--flags]
-    python -m erl_lite run ALGO[,ALGO...] ENV[,ENV...] --steps N --seeds 0-9 --out DIR [--jobs K] [--backend local|ray]
-    python -m erl_lite compare DIR [DIR...] [--budget N] [--reference ALGO] [--markdown] [--figure FILE]
+    python -m erl_lite run ALGO[,ALGO...] ENV[,ENV...] --steps N --seeds 0-9 --out DIR \
+        [--jobs K] [--backend local|ray]
+    python -m erl_lite compare DIR [DIR...] [--budget N] [--reference ALGO] [--markdown] \
+        [--figure FILE]
     python -m erl_lite video RUN_DIR --out hopper.mp4
 
 Every hyperparameter of ``erl.train`` is a flag: ``batch_size`` is ``--batch-size``,
 ``hidden_sizes`` is ``--hidden-sizes 256 256``, a boolean is ``--autotune-alpha`` /
-``--no-autotune-alpha``. Re-running the same command resumes an interrupted run (or sweep)
-and does nothing for a finished one.
+``--no-autotune-alpha``. Re-running the same command resumes an interrupted run (or
+sweep) and does nothing for a finished one.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from .video import render_episode, save_video
 
 
 def hyperparameter_flags() -> dict[str, typing.Any]:
-    """Every hyperparameter of every algorithm with its annotation (the union: one --help)."""
+    """Every hyperparameter of every algorithm with its annotation (the union: one
+    --help)."""
     flags: dict[str, typing.Any] = {}
     for spec in ALGORITHMS.values():
         flags.update(config_fields(spec.config))

@@ -1,4 +1,5 @@
-"""The replay buffer D: preallocated arrays, uniform sampling, termination kept apart from truncation."""
+"""The replay buffer D: preallocated arrays, uniform sampling, termination kept apart
+from truncation."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ import torch
 
 
 class Batch(NamedTuple):
-    """A mini-batch of transitions (s, a, r, s', d) as float32 tensors; ``done`` is 1.0 where
-    the episode *terminated* (a time-limit truncation is not termination: bootstrap through it)."""
+    """A mini-batch of transitions (s, a, r, s', d) as float32 tensors; ``done`` is 1.0
+    where the episode *terminated* (a time-limit truncation is not termination:
+    bootstrap through it)."""
 
     obs: torch.Tensor
     action: torch.Tensor
@@ -36,7 +38,8 @@ class ReplayBuffer:
         if capacity <= 0:
             raise ValueError(f"buffer capacity must be a positive integer, got {capacity}")
         self.capacity = int(capacity)
-        # empty: pages are only touched as they fill; numpy views share the tensors' memory
+        # empty: pages are only touched as they fill; numpy views share the tensors'
+        # memory
         self.obs = torch.empty((self.capacity, obs_dim), dtype=torch.float32)
         self.action = torch.empty((self.capacity, act_dim), dtype=torch.float32)
         self.reward = torch.empty(self.capacity, dtype=torch.float32)
@@ -51,7 +54,8 @@ class ReplayBuffer:
         return self.size
 
     def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
-        """Store one transition; ``terminated`` (not ``truncated``) decides whether to bootstrap."""
+        """Store one transition; ``terminated`` (not ``truncated``) decides whether to
+        bootstrap."""
         i = self.ptr
         o, a, r, o2, d = self._arrays
         o[i], a[i], r[i], o2[i], d[i] = obs, action, reward, next_obs, float(terminated)
@@ -59,14 +63,16 @@ class ReplayBuffer:
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, batch_size: int) -> Batch:
-        """A mini-batch drawn uniformly, with replacement, from the stored transitions."""
+        """A mini-batch drawn uniformly, with replacement, from the stored
+        transitions."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         idx = torch.from_numpy(self.rng.integers(0, self.size, size=batch_size))
         return Batch(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx], self.done[idx])
 
     def state_dict(self) -> dict:
-        """The stored transitions (in storage order), the write position and the sampling RNG."""
+        """The stored transitions (in storage order), the write position and the
+        sampling RNG."""
         n = self.size
         return {
             "capacity": self.capacity,

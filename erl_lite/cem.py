@@ -1,12 +1,13 @@
-"""SepCEM: the separable cross-entropy method of Pourchot & Sigaud (2019), as a plain optimiser.
+"""SepCEM: the separable cross-entropy method (Pourchot & Sigaud, 2019), an optimiser.
 
 Thesis 2.3; CEC paper Algorithm 2. A diagonal Gaussian N(mu, diag(sigma^2)) over R^d:
 
-    ask:   z_1..z_N ~ N(mu_g, diag(var_g))          (antithetic pairs, elitism: optional)
+    ask:   z_1..z_N ~ N(mu_g, diag(var_g))        (antithetic pairs, elitism: optional)
     tell:  sort by fitness, best first; keep the N_e best
-           w_i = log(1 + N_e) - log(i), normalised      (i = 1 is the best)
+           w_i = log(1 + N_e) - log(i), normalised    (i = 1 is the best)
            mu_{g+1}  = sum_i w_i z_i
-           var_{g+1} = sum_i w_i (z_i - mu_g)^2 + eps_g  (the OLD mean mu_g; element-wise)
+           var_{g+1} = sum_i w_i (z_i - mu_g)^2 + eps_g
+                                             (the OLD mean mu_g; element-wise)
            eps_{g+1} = decay eps_g + (1 - decay) eps_limit
 
 No reinforcement learning inside: any black-box function of a vector can be maximised.
@@ -26,13 +27,15 @@ class SepCEM:
     mean : array of shape (d,)
         mu_0, e.g. the flattened parameters of a freshly initialised actor.
     sigma_init : float, default 1e-3
-        The initial VARIANCE of every coordinate (Sigma_0 = sigma_init * I), as in CEM-RL.
+        The initial VARIANCE of every coordinate (Sigma_0 = sigma_init * I), as in
+        CEM-RL.
     pop_size : int, default 10
         Samples per ``ask``.
     n_elite : int, optional
         N_e, the number of solutions the refit keeps; default pop_size // 2.
     extra_var : float, default 1e-3
-        eps_0, the extra variance added at each refit (keeps the search from collapsing).
+        eps_0, the extra variance added at each refit (keeps the search from
+        collapsing).
     extra_var_limit : float, default 1e-5
         The value eps decays towards.
     extra_var_decay : float, default 0.95
@@ -42,8 +45,8 @@ class SepCEM:
     antithetic : bool, default False
         Sample in pairs mu +- sigma * eps (needs an even population).
     shrink_by_elites : bool, default False
-        Multiply the variance sum by 1 / N_e, as CEM-RL's reference code does (the paper's
-        formula, the default, has no such factor).
+        Multiply the variance sum by 1 / N_e, as CEM-RL's reference code does (the
+        paper's formula, the default, has no such factor).
     seed : int, optional
         Seeds the sampling: the same seed gives the same populations.
     """
@@ -74,7 +77,8 @@ class SepCEM:
         n_elite = pop_size // 2 if n_elite is None else n_elite
         if not 1 <= n_elite <= pop_size:
             raise ValueError(f"n_elite must be between 1 and pop_size ({pop_size}), got {n_elite}")
-        if not (sigma_init > 0 and extra_var >= 0 and extra_var_limit >= 0 and 0 <= extra_var_decay <= 1):  # NaN fails too
+        # NaN fails too
+        if not (sigma_init > 0 and extra_var >= 0 and extra_var_limit >= 0 and 0 <= extra_var_decay <= 1):
             raise ValueError("sigma_init must be > 0, extra_var and extra_var_limit >= 0, extra_var_decay in [0, 1]")
         self._mean = mean.copy()
         self._var = np.full(mean.size, float(sigma_init))
@@ -127,9 +131,11 @@ class SepCEM:
         return population
 
     def tell(self, solutions: np.ndarray, fitness: np.ndarray) -> None:
-        """Refit the distribution on the N_e best ``solutions`` (higher ``fitness`` is better).
+        """Refit the distribution on the N_e best ``solutions`` (higher ``fitness`` is
+        better).
 
-        ``solutions`` may hold more rows than pop_size (the hybrids merge two half-populations).
+        ``solutions`` may hold more rows than pop_size (the hybrids merge two
+        half-populations).
         """
         solutions = np.asarray(solutions, dtype=np.float64)
         fitness = np.asarray(fitness, dtype=np.float64).reshape(-1)
@@ -156,7 +162,8 @@ class SepCEM:
         self.generation += 1
 
     def state_dict(self) -> dict:
-        """Everything needed to continue the search, as tensors (checkpoints load with weights_only=True)."""
+        """Everything needed to continue the search, as tensors (checkpoints load with
+        weights_only=True)."""
         return {
             "mean": torch.from_numpy(self._mean.copy()), "var": torch.from_numpy(self._var.copy()), "extra_var": self.extra_var,
             "elite": None if self._elite is None else torch.from_numpy(self._elite.copy()), "elite_fitness": self.elite_fitness,

@@ -1,4 +1,5 @@
-"""Environments: a Gymnasium env with actions rescaled to [-1, 1], and the book's task table.
+"""Environments: a Gymnasium env with actions rescaled to [-1, 1], and the book's task
+table.
 
 Every agent in the library sees actions in [-1, 1]; the
 original bounds are kept so that a trained policy can act in the env's own action space.
@@ -21,11 +22,12 @@ EnvSpec = str | Callable[[], gym.Env]
 
 
 class MuJoCoWarning(UserWarning):
-    """A warning of MuJoCo's C library (an unstable simulation, a deprecated model attribute)."""
+    """A warning of MuJoCo's C library (an unstable simulation, a deprecated model
+    attribute)."""
 
 
-# Gymnasium 1.4's half_cheetah.xml still uses `settotalmass`, which MuJoCo 4 deprecates: nothing
-# a user of the task can change, so it is not passed on.
+# Gymnasium 1.4's half_cheetah.xml still uses `settotalmass`, which MuJoCo 4 deprecates:
+# nothing a user of the task can change, so it is not passed on.
 _NOT_PASSED_ON = ("compiler attribute 'settotalmass' is deprecated",)
 
 
@@ -34,19 +36,22 @@ def _warn_from_mujoco(message: str) -> None:
         return
     try:
         warnings.warn(f"MuJoCo: {message}", MuJoCoWarning, stacklevel=2)
-    except Exception:  # a filter that makes it an error: an exception must not cross MuJoCo's C code (abort)
+    # a filter that makes it an error: an exception must not cross MuJoCo's C code
+    # (abort)
+    except Exception:
         sys.stderr.write(f"MuJoCo: {message}\n")
 
 
-# MuJoCo prints its warnings straight to the process' stderr, where nothing can filter them and
-# a notebook shows them as error output. Raised as Python warnings instead, they can be shown
-# once, ignored or recorded like any other.
+# MuJoCo prints its warnings straight to the process' stderr, where nothing can filter
+# them and a notebook shows them as error output. Raised as Python warnings instead,
+# they can be shown once, ignored or recorded like any other.
 mujoco.set_mju_user_warning(_warn_from_mujoco)
 
 
 @dataclass(frozen=True)
 class Task:
-    """A task of the book: its Gymnasium id, sizes, and a budget that shows learning on a laptop.
+    """A task of the book: its Gymnasium id, sizes, and a budget that shows learning on
+    a laptop.
 
     ``start_steps`` is the random warm-up that suits the task's small budget, and
     ``learning_rate`` the actor and critic learning rate of the off-policy agents there
@@ -66,7 +71,8 @@ class Task:
 TASKS: dict[str, Task] = {
     task.env_id: task
     for task in [
-        # 15,000 steps is 1.5% of the paper's budget: a short warm-up and CEM-RL's learning rate
+        # 15,000 steps is 1.5% of the paper's budget: a short warm-up and CEM-RL's
+        # learning rate
         Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=500, learning_rate=1e-3),
         Task("InvertedPendulum-v5", None, 4, 1, 1000, 30_000, start_steps=1_000),
         Task("InvertedDoublePendulum-v5", None, 9, 1, 1000, 50_000, start_steps=1_000),
@@ -82,10 +88,12 @@ TASKS: dict[str, Task] = {
 
 
 def check_env_id(env_id: str) -> None:
-    """Raise a ValueError naming the valid choices if ``env_id`` is not a registered Gymnasium id.
+    """Raise a ValueError naming the valid choices if ``env_id`` is not a registered
+    Gymnasium id.
 
-    ``"package.module:EnvId"`` imports ``package.module`` first (Gymnasium's own syntax), so a
-    reader's robot registered in their package can be named on the command line and in sweeps.
+    ``"package.module:EnvId"`` imports ``package.module`` first (Gymnasium's own
+    syntax), so a reader's robot registered in their package can be named on the command
+    line and in sweeps.
     """
     if ":" in env_id:
         module, _, name = env_id.partition(":")
@@ -113,17 +121,19 @@ def env_name(env: EnvSpec) -> str:
 
 
 def make_env(env: EnvSpec, seed: int | None = None, rescale: bool = True) -> gym.Env:
-    """Create an environment whose actions live in [-1, 1] (or in its own bounds, without ``rescale``).
+    """Create an environment whose actions live in [-1, 1] (or in its own bounds,
+    without ``rescale``).
 
     Parameters
     ----------
     env : str or callable
-        A registered Gymnasium id (``"Hopper-v5"``) or a callable returning a Gymnasium env,
-        for a reader's own robot.
+        A registered Gymnasium id (``"Hopper-v5"``) or a callable returning a Gymnasium
+        env, for a reader's own robot.
     seed : int, optional
         Seeds the first ``reset``. Later episodes continue the env's own random stream.
     rescale : bool
-        Wrap the env so that its actions are in [-1, 1] (what every agent of the library sees).
+        Wrap the env so that its actions are in [-1, 1] (what every agent of the library
+        sees).
 
     Returns
     -------
@@ -134,8 +144,8 @@ def make_env(env: EnvSpec, seed: int | None = None, rescale: bool = True) -> gym
     Raises
     ------
     ValueError
-        For an unknown id, a callable that returns no Gymnasium env, or an action space that
-        is not a bounded ``Box``.
+        For an unknown id, a callable that returns no Gymnasium env, or an action space
+        that is not a bounded ``Box``.
     """
     if isinstance(env, str):
         check_env_id(env)
@@ -184,6 +194,7 @@ def make_env(env: EnvSpec, seed: int | None = None, rescale: bool = True) -> gym
 
 
 def to_env_action(action: np.ndarray, space: gym.spaces.Box) -> np.ndarray:
-    """Map an action from [-1, 1] to the bounds of ``space`` (the inverse of the rescaling)."""
+    """Map an action from [-1, 1] to the bounds of ``space`` (the inverse of the
+    rescaling)."""
     low, high = space.low, space.high
     return low + (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)

@@ -1,11 +1,12 @@
-"""The hyperparameter tables of the book's appendix, read from the config classes themselves.
+"""The hyperparameter tables of the book's appendix, read from the config classes
+themselves.
 
     erl.hyperparameters("cem-sac")   # one row per field: default, valid values, meaning
 
 Every row comes from the code: the field and its default from the dataclass, the valid
-values from its ``valid`` intervals, the meaning from the NumPy-style "Attributes" section
-of the docstrings along the class hierarchy (the most specific description wins). So the
-appendix cannot drift from what ``erl.train`` runs.
+values from its ``valid`` intervals, the meaning from the NumPy-style "Attributes"
+section of the docstrings along the class hierarchy (the most specific description
+wins). So the appendix cannot drift from what ``erl.train`` runs.
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ ENTRY = re.compile(r"^(\w+(?:\s*,\s*\w+)*)\s*:\s*(.*)$")
 
 
 def documented_attributes(cls: type) -> dict[str, str]:
-    """The description of each attribute in the "Attributes" sections of ``cls`` and its bases
-    (a subclass's description replaces its base's; an entry may name several fields)."""
+    """The description of each attribute in the "Attributes" sections of ``cls`` and its
+    bases (a subclass's description replaces its base's; an entry may name several
+    fields)."""
     found: dict[str, str] = {}
     for klass in reversed(cls.__mro__):
         doc = inspect.cleandoc(klass.__dict__.get("__doc__") or "")

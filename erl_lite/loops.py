@@ -1,7 +1,8 @@
-"""The training loops of the gradient agents: off-policy (DDPG, TD3, SAC) and on-policy (REINFORCE).
+"""The training loops of the gradient agents: off-policy (DDPG, TD3, SAC), on-policy
+(REINFORCE).
 
-Each loop shows its algorithm only; the step counter, the random stream, the evaluations and
-the checkpoints belong to the run's ``TrainingState`` (``session.py``).
+Each loop shows its algorithm only; the step counter, the random stream, the evaluations
+and the checkpoints belong to the run's ``TrainingState`` (``session.py``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ def off_policy_loop(agent, run: TrainingState) -> None:
 
         for t = 1 .. steps:
             a = uniform(-1, 1) if t <= start_steps else agent.act(s)   (exploration)
-            s', r, terminated, truncated = env.step(a); D <- D + (s, a, r, s', terminated)
+            s', r, terminated, truncated = env.step(a)
+            D <- D + (s, a, r, s', terminated)
             if t > start_steps: updates_per_step times: agent.update(sample of D)
             evaluate every eval_every steps (not counted, not buffered)
     """

@@ -1,4 +1,5 @@
-"""Networks: MLPs, the deterministic actor, the tanh-squashed Gaussian actor, twin critics.
+"""Networks: MLPs, the deterministic actor, the tanh-squashed Gaussian actor, twin
+critics.
 
 Also the flat parameter vector of a network: what CEM samples, evaluates and refits.
 """
@@ -20,11 +21,12 @@ ACTIVATIONS = {"relu": torch.relu, "tanh": torch.tanh, None: None}
 
 
 class MLP(nn.Module):
-    """A multilayer perceptron: Linear layers of widths ``sizes`` (input first, output last),
-    ReLU between them, and ``output`` ("tanh", "relu" or None) after the last.
+    """A multilayer perceptron: Linear layers of widths ``sizes`` (input first, output
+    last), ReLU between them, and ``output`` ("tanh", "relu" or None) after the last.
 
-    The forward pass calls the layers' weights directly (no per-layer module call): the same
-    arithmetic as ``nn.Sequential``, with less Python overhead in the inner loop of training.
+    The forward pass calls the layers' weights directly (no per-layer module call): the
+    same arithmetic as ``nn.Sequential``, with less Python overhead in the inner loop of
+    training.
     """
 
     def __init__(self, sizes: Sequence[int], output: str | None = None):
@@ -49,7 +51,8 @@ def mlp(sizes: Sequence[int], output: str | None = None) -> MLP:
 
 
 class DeterministicActor(nn.Module):
-    """mu_theta(s): observation -> action in [-1, 1] through a final tanh (TD3, DDPG, CEM)."""
+    """mu_theta(s): observation -> action in [-1, 1] through a final tanh (TD3, DDPG,
+    CEM)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)):
         super().__init__()
@@ -60,7 +63,8 @@ class DeterministicActor(nn.Module):
 
 
 def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
-    """log pi(a|s) of a = tanh(u), u ~ N(mean, exp(log_std)^2), summed over action dimensions.
+    """log pi(a|s) of a = tanh(u), u ~ N(mean, exp(log_std)^2), summed over action
+    dimensions.
 
     log pi(a|s) = log N(u; mean, std) - sum_j log(1 - tanh(u_j)^2), where
     log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)) is the numerically stable form.
@@ -71,7 +75,8 @@ def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor, log_std: torch.T
 
 
 class GaussianActor(nn.Module):
-    """pi_theta(.|s) of SAC: a shared trunk, a mean head and a log-std head, squashed by tanh."""
+    """pi_theta(.|s) of SAC: a shared trunk, a mean head and a log-std head, squashed by
+    tanh."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)):
         super().__init__()
@@ -100,7 +105,8 @@ class GaussianActor(nn.Module):
 
 
 class TwinQ(nn.Module):
-    """Q_phi1, ..., Q_phin(s, a): ``n`` independent critics (twins for TD3 and SAC, one for DDPG).
+    """Q_phi1, ..., Q_phin(s, a): ``n`` independent critics (twins for TD3 and SAC, one
+    for DDPG).
 
     ``forward`` returns a tensor of shape (n, B): row i is Q_phi_i(s, a).
     """
@@ -119,10 +125,11 @@ class TwinQ(nn.Module):
 
 
 def polyak_update(target: nn.Module | list, online: nn.Module | list, tau: float) -> None:
-    """theta' <- (1 - tau) theta' + tau theta, for every parameter, in place (one fused kernel).
+    """theta' <- (1 - tau) theta' + tau theta, for every parameter, in place (one fused
+    kernel).
 
-    ``target`` and ``online`` are modules or lists of their parameters (a list saves walking
-    the module tree at every update).
+    ``target`` and ``online`` are modules or lists of their parameters (a list saves
+    walking the module tree at every update).
     """
     if isinstance(target, nn.Module):
         target, online = list(target.parameters()), list(online.parameters())
@@ -147,7 +154,8 @@ def set_flat_params(module: nn.Module, flat: np.ndarray) -> None:
 
 
 def adam(params, lr: float) -> torch.optim.Adam:
-    """Adam, fused into one kernel per step where PyTorch offers it (CPU included since 2.4)."""
+    """Adam, fused into one kernel per step where PyTorch offers it (CPU included since
+    2.4)."""
     params = list(params)
     try:
         return torch.optim.Adam(params, lr=lr, fused=True)

@@ -9,13 +9,14 @@ import pandas as pd
 
 
 def curves_over_seeds(curves: Sequence[pd.DataFrame]) -> pd.DataFrame:
-    """Mean and standard deviation over seeds of ``return_mean`` at each evaluation step.
+    """Mean and standard deviation over seeds of ``return_mean`` at each evaluation
+    step.
 
-    Runs evaluated at the same steps (the gradient agents: every ``eval_every``) are aligned
-    on them. Runs evaluated at different steps (the hybrids: after every generation) are
-    compared on the union of their evaluation steps, each run holding its last evaluation at
-    or before the step (what "final performance at a budget" means), from the latest first
-    evaluation to the earliest last one.
+    Runs evaluated at the same steps (the gradient agents: every ``eval_every``) are
+    aligned on them. Runs evaluated at different steps (the hybrids: after every
+    generation) are compared on the union of their evaluation steps, each run holding
+    its last evaluation at or before the step (what "final performance at a budget"
+    means), from the latest first evaluation to the earliest last one.
     """
     frames = [c.drop_duplicates("steps", keep="last").set_index("steps")["return_mean"].sort_index() for c in curves]
     if all(f.index.equals(frames[0].index) for f in frames):
@@ -28,15 +29,18 @@ def curves_over_seeds(curves: Sequence[pd.DataFrame]) -> pd.DataFrame:
 
 
 def plot_learning_curves(runs: Mapping[str, Sequence], ax: plt.Axes | None = None, title: str | None = None) -> plt.Axes:
-    """One line per method: the mean evaluation return over seeds, with a band of one SD.
+    """One line per method: the mean evaluation return over seeds, with a band of one
+    SD.
 
-    ``runs`` maps a label to a list of ``Run`` objects (or curve DataFrames), one per seed.
+    ``runs`` maps a label to a list of ``Run`` objects (or curve DataFrames), one per
+    seed.
     """
     ax = ax or plt.gca()
     for label, items in runs.items():
         curves = [getattr(item, "curve", item) for item in items]
         summary = curves_over_seeds(curves)
-        step_curves = len({tuple(c["steps"]) for c in curves}) > 1  # held values: draw steps, not slopes
+        # held values: draw steps, not slopes
+        step_curves = len({tuple(c["steps"]) for c in curves}) > 1
         line, = ax.plot(summary["steps"], summary["mean"], drawstyle="steps-post" if step_curves else "default", label=f"{label} ({summary['runs'].iloc[0]} seeds)" if len(curves) > 1 else label)
         ax.fill_between(summary["steps"], summary["mean"] - summary["std"], summary["mean"] + summary["std"], color=line.get_color(), alpha=0.2,
                         step="post" if step_curves else None)

@@ -32,13 +32,15 @@ def run_episode(policy: PolicyFn, env: gym.Env, seed: int | None = None) -> tupl
 
 
 def evaluate_episodes(policy: PolicyFn, env: gym.Env, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Returns and lengths of ``episodes`` episodes, episode k starting from ``reset(seed=seed + k)``."""
+    """Returns and lengths of ``episodes`` episodes, episode k starting from
+    ``reset(seed=seed + k)``."""
     results = [run_episode(policy, env, seed=seed + k) for k in range(episodes)]
     return np.array([r for r, _ in results]), np.array([n for _, n in results])
 
 
 def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10, seed: int = 0) -> tuple[float, float]:
-    """Mean and standard deviation of the undiscounted return of ``policy`` over ``episodes`` episodes.
+    """Mean and standard deviation of the undiscounted return of ``policy`` over
+    ``episodes`` episodes.
 
     Parameters
     ----------
@@ -47,7 +49,8 @@ def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10, seed:
     env : str, callable or gymnasium.Env
         A Gymnasium id, a callable returning an env, or an env instance.
     episodes : int
-        Number of episodes; episode k is reset with ``seed + k``, so the result is reproducible.
+        Number of episodes; episode k is reset with ``seed + k``, so the result is
+        reproducible.
     seed : int
         Seed of the first episode.
     """
@@ -63,15 +66,17 @@ def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10, seed:
 
 
 class StackedActors(torch.nn.Module):
-    """N deterministic MLP actors run as one: the weights of each layer stacked to (N, in, out),
-    one batched matmul per layer (what makes evaluating a population side by side cheap)."""
+    """N deterministic MLP actors run as one: the weights of each layer stacked to (N,
+    in, out), one batched matmul per layer (what makes evaluating a population side by
+    side cheap)."""
 
     def __init__(self, template: torch.nn.Module, population: np.ndarray):
         super().__init__()
         linears = [m for m in template.modules() if isinstance(m, torch.nn.Linear)]
         flat = torch.as_tensor(population, dtype=torch.float32)
         self.weights, self.biases, offset = [], [], 0
-        for layer in linears:  # parameters_to_vector order: weight (out, in) row-major, then bias
+        # parameters_to_vector order: weight (out, in) row-major, then bias
+        for layer in linears:
             n_out, n_in = layer.weight.shape
             w = flat[:, offset : offset + n_out * n_in].reshape(-1, n_out, n_in)
             offset += n_out * n_in
@@ -114,24 +119,24 @@ def population_episodes(
     Parameters
     ----------
     template : nn.Module
-        A deterministic actor whose architecture the rows of ``population`` parameterise.
+        A deterministic actor whose architecture the rows of ``population``
+        parameterise.
     population : array (N, d)
     envs : list of N gymnasium envs (actions in [-1, 1]); actor i runs in ``envs[i]``.
     seeds : list of N ints; episode i starts from ``envs[i].reset(seed=seeds[i])``.
     parallel : bool
         True: all actors side by side, one batched forward per step over the envs still
-        running. False: one actor after another (the reference the parallel path must match).
+        running. False: one actor after another (the reference the parallel path must
+        match).
     on_step : callable, optional
         Called as ``on_step(i, obs, action, reward, next_obs, terminated)`` for every
         transition (e.g. to fill a replay buffer).
     max_steps : int, optional
-        Stop once this many steps have been made in all (the budget); unfinished episodes
-        return what they collected so far.
+        Stop once this many steps have been made in all (the budget); unfinished
+        episodes return what they collected so far.
 
-    Returns
-    -------
-    (returns, lengths, finished): arrays of shape (N,); ``finished`` is False for an episode
-    that the budget cut short.
+    Returns ------- (returns, lengths, finished): arrays of shape (N,); ``finished`` is
+    False for an episode that the budget cut short.
     """
     n = len(population)
     if len(envs) < n or len(seeds) < n:
@@ -141,7 +146,8 @@ def population_episodes(
     made = 0  # steps made in all
     if not parallel:
         for i in range(n):
-            actor = StackedActors(template, population[i : i + 1])  # the same arithmetic as side by side
+            # the same arithmetic as side by side
+            actor = StackedActors(template, population[i : i + 1])
             obs, _ = envs[i].reset(seed=seeds[i])
             done = False
             while not done and made < budget:

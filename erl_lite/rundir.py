@@ -27,11 +27,14 @@ POLICY_FORMAT = "erl_lite-policy-v1"
 CURVE_COLUMNS = ["steps", "return_mean", "return_std", "length_mean", "updates", "wall_time"]
 #: the columns of curve.csv before episode lengths and update counts were recorded
 LEGACY_CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
-#: hyperparameters added later, with the value that reproduces what a run made before them did
+#: hyperparameters added later, with the value that reproduces what a run made before
+#: them did
 LEGACY_CONFIG_VALUES = {"raise_after_warmup": False}
-#: hyperparameters a kind of run used to record and no longer has (eTD3 and CEM-SAC never used parallel_eval)
+#: hyperparameters a kind of run used to record and no longer has (eTD3 and CEM-SAC
+#: never used parallel_eval)
 LEGACY_REMOVED = {"parallel_eval"}
-#: hyperparameters renamed since: old name -> new name (REINFORCE's batch_size counted environment steps)
+#: hyperparameters renamed since: old name -> new name (REINFORCE's batch_size counted
+#: environment steps)
 LEGACY_RENAMED = {"batch_size": "steps_per_update"}
 
 
@@ -44,8 +47,9 @@ class RunLockedError(RuntimeError):
 
 
 class RunWriteError(RuntimeError):
-    """A file of the run directory could not be written (read-only, disk full, ...); what was
-    written before is intact, so the same command resumes once the cause is fixed."""
+    """A file of the run directory could not be written (read-only, disk full, ...);
+    what was written before is intact, so the same command resumes once the cause is
+    fixed."""
 
 
 @contextlib.contextmanager
@@ -81,7 +85,8 @@ class RunDirectory:
         self.lock_path = self.path / "lock"
         self._lock_file = None
 
-    # -- state of the directory ---------------------------------------------------------
+    # -- state of the directory
+    # ---------------------------------------------------------
     def is_done(self) -> bool:
         return self.done_path.exists()
 
@@ -113,7 +118,8 @@ class RunDirectory:
             )
 
     def lock(self) -> None:
-        """Hold the directory for this process (released when it ends, even by SIGKILL)."""
+        """Hold the directory for this process (released when it ends, even by
+        SIGKILL)."""
         with writing(self.lock_path):
             self.path.mkdir(parents=True, exist_ok=True)
             handle = open(self.lock_path, "a+")
@@ -137,9 +143,9 @@ class RunDirectory:
             self._lock_file = None
 
     def open(self, config: dict) -> str:
-        """Check that the directory holds this run (or none), hold it for this process, and say
-        what to do: FINISHED (load it), RESUME (from checkpoint.pt) or FRESH (start; the
-        directory is then laid out anew)."""
+        """Check that the directory holds this run (or none), hold it for this process,
+        and say what to do: FINISHED (load it), RESUME (from checkpoint.pt) or FRESH
+        (start; the directory is then laid out anew)."""
         self.check_config(config)
         self.lock()
         if self.is_done() and self.policy_path.exists():
@@ -152,8 +158,8 @@ class RunDirectory:
         return FRESH
 
     def check_finished_curve(self, config: dict) -> None:
-        """A finished run's curve must reach its budget; a damaged one is rewritten from the
-        final checkpoint where there is one, else refused."""
+        """A finished run's curve must reach its budget; a damaged one is rewritten from
+        the final checkpoint where there is one, else refused."""
         problem = None
         try:
             curve = read_curve_file(self.curve_path)
@@ -183,12 +189,14 @@ class RunDirectory:
             atomic_write_text(self.curve_path, ",".join(CURVE_COLUMNS) + "\n")
 
     def start_fresh(self) -> None:
-        """A run that starts without a checkpoint: rows an earlier attempt wrote before its first
-        checkpoint are void (that attempt is lost), so the records restart empty."""
+        """A run that starts without a checkpoint: rows an earlier attempt wrote before
+        its first checkpoint are void (that attempt is lost), so the records restart
+        empty."""
         self.truncate_curve([])
         (self.path / "generations.csv").unlink(missing_ok=True)
 
-    # -- the learning curve -------------------------------------------------------------
+    # -- the learning curve
+    # -------------------------------------------------------------
     def append_curve_row(self, row: dict) -> None:
         with writing(self.curve_path), open(self.curve_path, "a", newline="") as f:
             csv.writer(f).writerow([row[c] for c in CURVE_COLUMNS])
@@ -196,21 +204,25 @@ class RunDirectory:
             os.fsync(f.fileno())
 
     def truncate_curve(self, rows: list[dict]) -> None:
-        """Rewrite the curve as the checkpoint knows it (drop rows written after the checkpoint)."""
+        """Rewrite the curve as the checkpoint knows it (drop rows written after the
+        checkpoint)."""
         lines = [",".join(CURVE_COLUMNS)] + [",".join(repr(r[c]) for c in CURVE_COLUMNS) for r in rows]
         atomic_write_text(self.curve_path, "\n".join(lines) + "\n")
 
     def read_curve(self) -> pd.DataFrame:
-        """The curve, with the columns of CURVE_COLUMNS (NaN where an older run did not record one)."""
+        """The curve, with the columns of CURVE_COLUMNS (NaN where an older run did not
+        record one)."""
         return read_curve_file(self.curve_path)
 
-    # -- checkpoints ----------------------------------------------------------------------
+    # -- checkpoints
+    # ----------------------------------------------------------------------
     def save_checkpoint(self, state: dict) -> None:
         atomic_torch_save({"format": CHECKPOINT_FORMAT, **state}, self.checkpoint_path)
 
     def load_checkpoint(self, algo: str, config: dict | None = None) -> dict:
-        """The checkpoint, checked against the run: its algorithm, its keys, its configuration
-        (everything but the budget must equal config.json's) and its step (within the budget)."""
+        """The checkpoint, checked against the run: its algorithm, its keys, its
+        configuration (everything but the budget must equal config.json's) and its step
+        (within the budget)."""
         state = load_trusted(self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS)
         if state["format"] == "erl_lite-checkpoint-v1":
             state["parts"] = {name: state.pop(name) for name in ("agent", "buffer", "log") if name in state}
@@ -244,9 +256,10 @@ class RunDirectory:
 def upgrade_config(saved: dict, fields: Iterable[str]) -> dict:
     """A configuration an older version recorded, in this version's terms.
 
-    ``fields`` are the names this version's configuration has. Renamed hyperparameters get their
-    new name, the ones the run predates the value it ran with (LEGACY_CONFIG_VALUES), and the ones
-    since removed are dropped. The one place that knows the history of the config files.
+    ``fields`` are the names this version's configuration has. Renamed hyperparameters
+    get their new name, the ones the run predates the value it ran with
+    (LEGACY_CONFIG_VALUES), and the ones since removed are dropped. The one place that
+    knows the history of the config files.
     """
     fields = set(fields)
     upgraded = {}
@@ -261,7 +274,8 @@ def upgrade_config(saved: dict, fields: Iterable[str]) -> dict:
 
 
 def config_diff(saved: dict, wanted: dict, saved_name: str, wanted_name: str) -> list[str]:
-    """``key: <saved_name> value, <wanted_name> value`` for each key where the two differ."""
+    """``key: <saved_name> value, <wanted_name> value`` for each key where the two
+    differ."""
     return [f"{k}: {saved_name} {saved.get(k)!r}, {wanted_name} {wanted.get(k)!r}"
             for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
 
@@ -282,7 +296,8 @@ def read_curve_file(path: Path) -> pd.DataFrame:
 
 
 def load_trusted(path: Path, expected_format: str, accepted: tuple[str, ...] = ()) -> dict:
-    """torch.load with ``weights_only=True``, with a clear error for a corrupt or foreign file."""
+    """torch.load with ``weights_only=True``, with a clear error for a corrupt or
+    foreign file."""
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as err:  # torch raises several types for a damaged file
@@ -290,7 +305,8 @@ def load_trusted(path: Path, expected_format: str, accepted: tuple[str, ...] = (
             f"{path} cannot be read as an erl_lite file ({type(err).__name__}: {str(err)[:200]}); "
             "it is corrupt or was not written by erl_lite. Move it away to start the run afresh."
         ) from err
-    if isinstance(state, dict) and "payload" in state and "sha256" in state:  # sealed: check, then open
+    # sealed: check, then open
+    if isinstance(state, dict) and "payload" in state and "sha256" in state:
         payload = state["payload"].numpy().tobytes()
         if hashlib.sha256(payload).hexdigest() != state["sha256"]:
             raise CheckpointError(f"{path} is corrupt (its checksum does not match its bytes); "
@@ -303,8 +319,9 @@ def load_trusted(path: Path, expected_format: str, accepted: tuple[str, ...] = (
 
 
 def atomic_torch_save(obj: dict, path: Path) -> None:
-    """Write ``obj`` to ``path`` through a temporary file and a rename, with a SHA-256 of its
-    bytes inside: {"format", "sha256", "payload"}. A failed write leaves ``path`` as it was."""
+    """Write ``obj`` to ``path`` through a temporary file and a rename, with a SHA-256
+    of its bytes inside: {"format", "sha256", "payload"}. A failed write leaves ``path``
+    as it was."""
     buffer = io.BytesIO()
     torch.save(obj, buffer)
     payload = buffer.getvalue()
@@ -318,7 +335,8 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 def atomic_write(path: Path, write) -> None:
-    """``write(tmp)``, then rename tmp to ``path``; on failure tmp is removed and ``path`` kept."""
+    """``write(tmp)``, then rename tmp to ``path``; on failure tmp is removed and
+    ``path`` kept."""
     tmp = path.with_name(path.name + ".tmp")
     try:
         with writing(path):
@@ -329,6 +347,7 @@ def atomic_write(path: Path, write) -> None:
 
 
 def recorded_rows(curve_rows: list) -> list[dict]:
-    """A checkpoint's curve rows as dicts of CURVE_COLUMNS (older checkpoints had four columns)."""
+    """A checkpoint's curve rows as dicts of CURVE_COLUMNS (older checkpoints had four
+    columns)."""
     columns = {len(CURVE_COLUMNS): CURVE_COLUMNS, len(LEGACY_CURVE_COLUMNS): LEGACY_CURVE_COLUMNS}
     return [{c: float("nan") for c in CURVE_COLUMNS} | dict(zip(columns[len(r)], r, strict=True)) for r in curve_rows]

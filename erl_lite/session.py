@@ -1,5 +1,5 @@
-"""What every training loop shares: the evaluation schedule and learning curve, the progress
-bar, checkpoints, the random states, and the check for non-finite losses."""
+"""What every training loop shares: the evaluation schedule and learning curve, the
+progress bar, checkpoints, the random states, and the check for non-finite losses."""
 
 from __future__ import annotations
 
@@ -57,7 +57,8 @@ class NonFiniteEnvError(NonFiniteError):
 
 
 class Recorder:
-    """The evaluation schedule, the learning curve, the progress bar and the checkpoints of a run.
+    """The evaluation schedule, the learning curve, the progress bar and the checkpoints
+    of a run.
 
     Shared by every algorithm's loop; the loop decides *when* a checkpoint is safe (an
     episode or generation boundary) and what goes in it.
@@ -72,9 +73,11 @@ class Recorder:
         self.wall_time = 0.0
         self._started = time.perf_counter()
         self.checkpoint_pending = False
-        self.eval_seed = 2**20 + 1000 * config["seed"]  # the same start states at every evaluation
+        # the same start states at every evaluation
+        self.eval_seed = 2**20 + 1000 * config["seed"]
         self.writer = None  # a TensorBoard SummaryWriter, when asked for
-        self.count_updates: Callable[[], int] = lambda: 0  # the agent's gradient updates so far (set by train)
+        # the agent's gradient updates so far (set by train)
+        self.count_updates: Callable[[], int] = lambda: 0
         self._last_loss_log: dict[str, int] = {}
         self.bar = tqdm(total=config["steps"], unit="step", disable=not progress, dynamic_ncols=True, desc=f"{config['algo']} {config['env']}")
 
@@ -87,8 +90,9 @@ class Recorder:
         return self.wall_time + time.perf_counter() - self._started
 
     def evaluate(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> dict:
-        """Evaluate ``act`` (deterministic, in [-1, 1]) and append a row to the curve: the
-        return's mean and SD, the mean episode length and the gradient updates made so far."""
+        """Evaluate ``act`` (deterministic, in [-1, 1]) and append a row to the curve:
+        the return's mean and SD, the mean episode length and the gradient updates made
+        so far."""
         returns, lengths = evaluate_episodes(act, self.eval_env, self.eval_config.eval_episodes, self.eval_seed)
         row = {
             "steps": int(step), "return_mean": float(returns.mean()), "return_std": float(returns.std()),
@@ -107,7 +111,8 @@ class Recorder:
         return row
 
     def open_tensorboard(self, log_dir, step: int) -> None:
-        """Write TensorBoard events to ``log_dir``; events after ``step`` (a resumed run) are purged."""
+        """Write TensorBoard events to ``log_dir``; events after ``step`` (a resumed
+        run) are purged."""
         try:
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:
@@ -115,10 +120,12 @@ class Recorder:
         self.writer = SummaryWriter(str(log_dir), purge_step=step if step > 0 else None)
 
     def log_losses(self, losses: dict[str, torch.Tensor], step: int) -> None:
-        """Losses to TensorBoard, at most once every LOSS_LOG_EVERY environment steps."""
+        """Losses to TensorBoard, at most once every LOSS_LOG_EVERY environment
+        steps."""
         if self.writer is None:
             return
-        for name, value in losses.items():  # each loss on its own clock (TD3's actor learns every other update)
+        # each loss on its own clock (TD3's actor learns every other update)
+        for name, value in losses.items():
             if step - self._last_loss_log.get(name, -LOSS_LOG_EVERY) >= LOSS_LOG_EVERY:
                 self._last_loss_log[name] = step
                 self.writer.add_scalar(f"loss/{name}", float(value), step)
@@ -129,7 +136,8 @@ class Recorder:
             self.evaluate(step, act)
 
     def finish_curve(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> None:
-        """The final evaluation at the end of the budget (unless one was just made there)."""
+        """The final evaluation at the end of the budget (unless one was just made
+        there)."""
         if not self.rows or self.rows[-1]["steps"] < step:
             self.evaluate(step, act)
 
@@ -161,7 +169,8 @@ class Recorder:
 
 
 def derive_seeds(seed: int, n: int) -> list[int]:
-    """``n`` independent seeds from one (so that the streams of a run do not repeat each other)."""
+    """``n`` independent seeds from one (so that the streams of a run do not repeat each
+    other)."""
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(n)]
 
 
@@ -175,7 +184,8 @@ def set_rng_states(state: dict, loop_rng: np.random.Generator) -> None:
 
 
 def check_finite(losses: dict[str, torch.Tensor], step: int, recorder: Recorder) -> None:
-    """Stop the run with NonFiniteLossError if a loss is NaN or infinite (and log the losses)."""
+    """Stop the run with NonFiniteLossError if a loss is NaN or infinite (and log the
+    losses)."""
     recorder.log_losses(losses, step)
     for name, value in losses.items():
         if not torch.isfinite(value):
@@ -194,18 +204,20 @@ def episode_seed(loop_rng: np.random.Generator) -> int:
 class TrainingState:
     """The plumbing of one run, so that a training loop shows only its algorithm.
 
-    It owns the environment-step counter ``step``, the loop's random stream, the named parts
-    of the run (agent, replay buffer, generation log: anything with ``state_dict`` and
-    ``load_state_dict``), the evaluation schedule and the checkpoints. A loop builds its
-    parts, hands them over once with ``track`` (which, for a resumed run, restores them,
-    the counter and the random stream from the checkpoint), and then only calls
-    ``env_step``, ``evaluate`` / ``maybe_evaluate``, ``checkpoint_if_due`` and ``finish``.
+    It owns the environment-step counter ``step``, the loop's random stream, the named
+    parts of the run (agent, replay buffer, generation log: anything with ``state_dict``
+    and ``load_state_dict``), the evaluation schedule and the checkpoints. A loop builds
+    its parts, hands them over once with ``track`` (which, for a resumed run, restores
+    them, the counter and the random stream from the checkpoint), and then only calls
+    ``env_step``, ``evaluate`` / ``maybe_evaluate``, ``checkpoint_if_due`` and
+    ``finish``.
     """
 
     def __init__(self, env: gym.Env, new_env: Callable[[], gym.Env], cfg: Any, recorder: Recorder, steps: int,
                  rng: np.random.Generator, resume: dict | None = None):
         self.env = env  # the training env (actions in [-1, 1])
-        self.new_env = new_env  # another env of the same task (to run a population side by side)
+        # another env of the same task (to run a population side by side)
+        self.new_env = new_env
         self.cfg = cfg  # the agent's hyperparameters
         self.recorder = recorder
         self.steps = steps  # the budget
@@ -220,12 +232,14 @@ class TrainingState:
         return self.resume is not None
 
     def new_buffer(self) -> ReplayBuffer:
-        """The run's replay buffer: capacity buffer_size (at most the budget), seeded from the loop's stream."""
+        """The run's replay buffer: capacity buffer_size (at most the budget), seeded
+        from the loop's stream."""
         capacity = min(self.cfg.buffer_size, self.steps)
         return ReplayBuffer(self.obs_dim, self.act_dim, capacity, seed=int(self.rng.integers(2**31)))
 
     def track(self, **parts: Any) -> None:
-        """The parts a checkpoint holds; a resumed run gets them back now, with its step and random stream."""
+        """The parts a checkpoint holds; a resumed run gets them back now, with its step
+        and random stream."""
         self.parts = parts
         if self.resume is None:
             return
@@ -240,7 +254,8 @@ class TrainingState:
         set_rng_states(self.resume["rng"], self.rng)
         self.step = self.resume["step"]
 
-    # -- the environment --------------------------------------------------------------------
+    # -- the environment
+    # --------------------------------------------------------------------
     def reset_env(self) -> np.ndarray:
         """A new training episode (its start state drawn from the loop's stream)."""
         return self.env.reset(seed=episode_seed(self.rng))[0]
@@ -250,7 +265,8 @@ class TrainingState:
         return self.rng.uniform(-1.0, 1.0, size=self.act_dim).astype(np.float32)
 
     def random_warmup(self, buffer: ReplayBuffer, warmup_steps: int) -> None:
-        """``warmup_steps`` uniformly random actions (at most the budget), their transitions into ``buffer``."""
+        """``warmup_steps`` uniformly random actions (at most the budget), their
+        transitions into ``buffer``."""
         obs = self.reset_env() if warmup_steps > 0 else None
         while self.step < min(warmup_steps, self.steps):
             action = self.random_action()
@@ -260,13 +276,15 @@ class TrainingState:
         self.recorder.progress(self.step)
 
     def env_step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool]:
-        """One counted environment step: (s', r, terminated, truncated); a NaN stops the run here."""
+        """One counted environment step: (s', r, terminated, truncated); a NaN stops the
+        run here."""
         next_obs, reward, terminated, truncated, _ = self.env.step(action)
         self.step += 1
         check_env_output(next_obs, reward, self.step, self.recorder)
         return next_obs, reward, terminated, truncated
 
-    # -- learning, evaluation and checkpoints ----------------------------------------------
+    # -- learning, evaluation and checkpoints
+    # ----------------------------------------------
     def check(self, losses: dict[str, torch.Tensor]) -> None:
         """Stop the run if a loss is NaN or infinite (and log the losses)."""
         check_finite(losses, self.step, self.recorder)
@@ -287,20 +305,23 @@ class TrainingState:
         })
 
     def checkpoint_if_due(self) -> None:
-        """At a safe point (an episode boundary): a checkpoint if an evaluation came since the last one."""
+        """At a safe point (an episode boundary): a checkpoint if an evaluation came
+        since the last one."""
         self.recorder.progress(self.step)
         if self.recorder.checkpoint_pending and self.step < self.steps:
             self.checkpoint()
 
     def finish(self, act: Callable[[np.ndarray], np.ndarray]) -> None:
-        """The final evaluation at the end of the budget (unless one was just made) and the last checkpoint."""
+        """The final evaluation at the end of the budget (unless one was just made) and
+        the last checkpoint."""
         self.recorder.finish_curve(self.step, act)
         self.recorder.progress(self.step)
         self.checkpoint()
 
 
 def check_env_output(obs: np.ndarray, reward: float, step: int, recorder: Recorder) -> None:
-    """Stop the run with NonFiniteEnvError at the step where the env returned a NaN or infinity."""
+    """Stop the run with NonFiniteEnvError at the step where the env returned a NaN or
+    infinity."""
     if np.isfinite(reward) and np.all(np.isfinite(obs)):
         return
     what = f"reward {reward}" if not np.isfinite(reward) else "observation with " + ", ".join(

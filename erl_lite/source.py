@@ -7,7 +7,8 @@ import textwrap
 
 
 def source_text(*objects) -> str:
-    """The source code of ``objects`` (functions, methods, classes, properties), one after another."""
+    """The source code of ``objects`` (functions, methods, classes, properties), one
+    after another."""
     if not objects:
         raise ValueError("show_source needs at least one function, method, class or property")
     parts = []
@@ -21,10 +22,12 @@ def source_text(*objects) -> str:
 
 
 def show_source(*objects):
-    """The source of ``objects`` as a Python listing for a notebook (an IPython Markdown object).
+    """The source of ``objects`` as a Python listing for a notebook (an IPython Markdown
+    object).
 
-    ``erl.show_source(erl.SepCEM.ask, erl.SepCEM.tell)`` in a notebook cell shows both methods,
-    highlighted, as the book prints them; ``source_text`` gives the plain string.
+    ``erl.show_source(erl.SepCEM.ask, erl.SepCEM.tell)`` in a notebook cell shows both
+    methods, highlighted, as the book prints them; ``source_text`` gives the plain
+    string.
     """
     from IPython.display import Markdown
 

@@ -1,25 +1,29 @@
-"""Many runs at once: every (algorithm, env, seed) of a sweep, on local processes or on Ray.
+"""Many runs at once: each (algorithm, env, seed) of a sweep, on local processes or Ray.
 
-    erl.sweep(["td3", "sac"], ["Hopper-v5"], seeds=range(10), steps=1_000_000, out="runs/hopper", jobs=4)
-    python -m erl_lite run td3,sac Hopper-v5 --steps 1000000 --seeds 0-9 --out runs/hopper --jobs 4
+    erl.sweep(["td3", "sac"], ["Hopper-v5"], seeds=range(10), steps=1_000_000,
+              out="runs/hopper", jobs=4)
+    python -m erl_lite run td3,sac Hopper-v5 --steps 1000000 --seeds 0-9 \
+        --out runs/hopper --jobs 4
 
-Each run is an ordinary run directory, ``OUT/ALGO-ENV-seedS``, written by ``erl.train``, so a
-sweep inherits its guarantees: re-running the same sweep skips the finished runs, resumes the
-interrupted ones from their last checkpoint and starts the missing ones; nothing finished is
-redone or overwritten. A run that fails (an exception, a non-finite loss, a killed worker) is
-reported with its error, and the others go on. Each worker uses one torch thread: two
-multi-threaded trainings on the same cores slow each other down many times over.
+Each run is an ordinary run directory, ``OUT/ALGO-ENV-seedS``, written by ``erl.train``,
+so a sweep inherits its guarantees: re-running the same sweep skips the finished runs,
+resumes the interrupted ones from their last checkpoint and starts the missing ones;
+nothing finished is redone or overwritten. A run that fails (an exception, a non-finite
+loss, a killed worker) is reported with its error, and the others go on. Each worker
+uses one torch thread: two multi-threaded trainings on the same cores slow each other
+down many times over.
 
 Backends
 --------
 ``local``
-    ``jobs`` processes on this machine (each started fresh, so a crash takes one run with it).
-    A worker dies with the sweep, so killing the sweep leaves no orphan writing to a run.
+    ``jobs`` processes on this machine (each started fresh, so a crash takes one run
+    with it). A worker dies with the sweep, so killing the sweep leaves no orphan
+    writing to a run.
 ``ray``
     One Ray task per run on a running cluster (``address``, e.g. ``"auto"`` after
-    ``ray start --head``), or on a local Ray instance started for the sweep. ``out`` must be
-    a path every node sees (a shared file system). A task whose worker dies is retried by Ray,
-    and the retry resumes from the run's checkpoint.
+    ``ray start --head``), or on a local Ray instance started for the sweep. ``out``
+    must be a path every node sees (a shared file system). A task whose worker dies is
+    retried by Ray, and the retry resumes from the run's checkpoint.
 """
 
 from __future__ import annotations
@@ -65,7 +69,8 @@ class RunSpec:
 
 @dataclass
 class Outcome:
-    """What became of one run: ``status`` is "finished", "already finished" or "failed"."""
+    """What became of one run: ``status`` is "finished", "already finished" or
+    "failed"."""
 
     spec: RunSpec
     status: str
@@ -82,7 +87,8 @@ class Outcome:
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``"0-9"``, ``"0,3,5"`` or ``"0-2,7"`` -> the list of seeds, in order, without repeats."""
+    """``"0-9"``, ``"0,3,5"`` or ``"0-2,7"`` -> the list of seeds, in order, without
+    repeats."""
     seeds: list[int] = []
     for part in str(text).split(","):
         part = part.strip()
@@ -110,9 +116,10 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
          tensorboard: bool = False, label: str | None = None) -> list[RunSpec]:
     """Every run of the sweep, checked before anything starts.
 
-    An override goes to every algorithm that has that hyperparameter (``alpha`` to SAC and
-    CEM-SAC, not to TD3); one that no algorithm of the sweep has is an error. A ``label``
-    (one algorithm only) names the runs ``LABEL-ENV-seedS`` and the method in ``compare``.
+    An override goes to every algorithm that has that hyperparameter (``alpha`` to SAC
+    and CEM-SAC, not to TD3); one that no algorithm of the sweep has is an error. A
+    ``label`` (one algorithm only) names the runs ``LABEL-ENV-seedS`` and the method in
+    ``compare``.
     """
     overrides = dict(overrides or {})
     algos, envs, seeds = list(algos), list(envs), list(seeds)
@@ -136,9 +143,11 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
         for algo in algos:
             own = {k: v for k, v in overrides.items() if k in valid_overrides(algo)}
             for seed in seeds:
-                _, _, config = build_configs(algo, env, steps, seed, own, label)  # a bad value fails here, not in a worker
+                # a bad value fails here, not in a worker
+                _, _, config = build_configs(algo, env, steps, seed, own, label)
                 spec = RunSpec(algo, env, int(seed), int(steps), str(root / run_name(label or algo, env, seed)), own, tensorboard, label)
-                RunDirectory(spec.out).check_config(config)  # a directory holding another run is refused, even a finished one
+                # a directory holding another run is refused, even a finished one
+                RunDirectory(spec.out).check_config(config)
                 specs.append(spec)
     return specs
 
@@ -157,19 +166,22 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     steps : int
         The budget of every run.
     out : path
-        The sweep's directory; run ``(algo, env, seed)`` lives in ``out/ALGO-ENV-seedS``.
+        The sweep's directory; run ``(algo, env, seed)`` lives in
+        ``out/ALGO-ENV-seedS``.
     jobs : int
         Runs at a time with the local backend (one torch thread each).
     backend : {"local", "ray"}
     address : str, optional
-        The Ray cluster to join (``"auto"``, ``"ray://host:10001"``); None starts a local one.
+        The Ray cluster to join (``"auto"``, ``"ray://host:10001"``); None starts a
+        local one.
     tensorboard : bool
         Also write TensorBoard events into each run directory.
     verbose : bool
         Print a line as each run ends.
     label : str, optional
-        With one algorithm: the method's name (run directories ``LABEL-ENV-seedS``, and the
-        column in ``compare``), e.g. ``"td3-3updates"`` for a compute-matched baseline.
+        With one algorithm: the method's name (run directories ``LABEL-ENV-seedS``, and
+        the column in ``compare``), e.g. ``"td3-3updates"`` for a compute-matched
+        baseline.
     **overrides
         Hyperparameters, as for ``erl.train``.
 
@@ -210,11 +222,13 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     return ordered
 
 
-# -- one run, in whatever process executes it -----------------------------------------------
+# -- one run, in whatever process executes it
+# -----------------------------------------------
 
 
 def execute(spec: RunSpec) -> Outcome:
-    """Train one run in this process with one torch thread; every error becomes a failed Outcome."""
+    """Train one run in this process with one torch thread; every error becomes a failed
+    Outcome."""
     import torch
 
     from .training import train
@@ -224,15 +238,18 @@ def execute(spec: RunSpec) -> Outcome:
     try:
         train(spec.algo, spec.env, steps=spec.steps, seed=spec.seed, out=spec.out, progress=False, tensorboard=spec.tensorboard,
               label=spec.label, **spec.overrides)
-    except Exception as err:  # reported, never raised: one failed run does not stop a sweep
+    # reported, never raised: one failed run does not stop a sweep
+    except Exception as err:
         return Outcome(spec, "failed", f"{''.join(traceback.format_exception(err))}\n{type(err).__name__}: {err}", time.perf_counter() - started)
     return Outcome(spec, "finished", None, time.perf_counter() - started)
 
 
 def local_worker(spec: RunSpec, log_path: str, results) -> None:
-    """The body of a local worker process: die with the sweep, log to a file, report the outcome."""
+    """The body of a local worker process: die with the sweep, log to a file, report the
+    outcome."""
     with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+        # PR_SET_PDEATHSIG (Linux)
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
     if os.getppid() == 1:  # the sweep died before prctl took effect
         os._exit(1)
     with open(log_path, "a", buffering=1) as log:
@@ -245,13 +262,16 @@ def local_worker(spec: RunSpec, log_path: str, results) -> None:
 
 
 def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> list[Outcome]:
-    """At most ``jobs`` fresh processes at a time; a worker that dies without a word is a failed run."""
-    context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads or torch state
+    """At most ``jobs`` fresh processes at a time; a worker that dies without a word is
+    a failed run."""
+    # a fresh interpreter: no inherited threads or torch state
+    context = multiprocessing.get_context("spawn")
     results = context.Queue()
     waiting, running, done = list(specs), {}, []
     env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)  # spawned children read these before torch starts its thread pool
+    # spawned children read these before torch starts its thread pool
+    os.environ.update(env)
     try:
         while waiting or running:
             while waiting and len(running) < jobs:
@@ -297,7 +317,8 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
 
 
 def run_ray(specs: list[RunSpec], jobs: int, address: str | None, report) -> list[Outcome]:
-    """One Ray task per run (one CPU, one torch thread each); results are reported as they come."""
+    """One Ray task per run (one CPU, one torch thread each); results are reported as
+    they come."""
     try:
         import ray
     except ImportError:
@@ -315,7 +336,8 @@ def run_ray(specs: list[RunSpec], jobs: int, address: str | None, report) -> lis
             spec = pending.pop(ready[0])
             try:
                 outcome = ray.get(ready[0])
-            except Exception as err:  # the task's worker or node died more often than Ray retries
+            # the task's worker or node died more often than Ray retries
+            except Exception as err:
                 outcome = Outcome(spec, "failed", f"{type(err).__name__}: {err}")
             done.append(outcome)
             report(outcome)

@@ -1,10 +1,11 @@
-"""train(algo, env, steps=..., seed=...) -> Run: the algorithm table, the configuration, and the
-entry point that ties an agent, its loop (``loops.py``, ``hybrids/``), the shared evaluation and
-checkpointing (``session.py``) and the run directory (``rundir.py``) together.
+"""train(algo, env, steps=..., seed=...) -> Run: the algorithm table, the configuration,
+and the entry point that ties an agent, its loop (``loops.py``, ``hybrids/``), the
+shared evaluation and checkpointing (``session.py``) and the run directory
+(``rundir.py``) together.
 
-Every environment step of training counts against ``steps``, the random warm-up included.
-Evaluations (``eval_episodes`` deterministic episodes every ``eval_every`` steps, on a
-separate env) are neither counted nor stored in the replay buffer.
+Every environment step of training counts against ``steps``, the random warm-up
+included. Evaluations (``eval_episodes`` deterministic episodes every ``eval_every``
+steps, on a separate env) are neither counted nor stored in the replay buffer.
 
 A run with ``out`` writes its run directory (see ``rundir.py``) and resumes from it:
 checkpoints are taken at the first episode boundary after each evaluation and hold the
@@ -53,13 +54,16 @@ from .session import EvalConfig, Recorder, TrainingState, derive_seeds
 
 @dataclass(frozen=True)
 class Algorithm:
-    """An entry of the algorithm table: the agent, its hyperparameters and its training loop."""
+    """An entry of the algorithm table: the agent, its hyperparameters and its training
+    loop."""
 
     agent: type  # an erl_lite.agents.base.Agent
     config: type
     loop: Callable
-    per_generation: bool = False  # a hybrid: one curve point per generation, no eval_every
-    inner: type | None = None  # a hybrid's gradient agent (a GradientAgent), None for plain CEM
+    # a hybrid: one curve point per generation, no eval_every
+    per_generation: bool = False
+    # a hybrid's gradient agent (a GradientAgent), None for plain CEM
+    inner: type | None = None
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -75,7 +79,8 @@ ALGORITHMS: dict[str, Algorithm] = {
 
 
 class Policy:
-    """A trained policy: observation -> action in the env's own action space (deterministic).
+    """A trained policy: observation -> action in the env's own action space
+    (deterministic).
 
     ``normalized(obs)`` gives the action in [-1, 1], as the agent sees it.
     """
@@ -95,7 +100,8 @@ class Run:
     Attributes
     ----------
     curve : pandas.DataFrame
-        One row per evaluation: steps, return_mean, return_std, wall_time (seconds of training).
+        One row per evaluation: steps, return_mean, return_std, wall_time (seconds of
+        training).
     policy : Policy
         Observation -> action in the env's own action space.
     config : dict
@@ -117,7 +123,8 @@ class Run:
     generations: pd.DataFrame | None = None
 
 
-# -- configuration ------------------------------------------------------------------------
+# -- configuration
+# ------------------------------------------------------------------------
 
 
 def config_fields(config_cls: type) -> dict[str, Any]:
@@ -127,7 +134,8 @@ def config_fields(config_cls: type) -> dict[str, Any]:
 
 
 def eval_fields(algo: str) -> dict[str, Any]:
-    """The evaluation settings of ``algo``: a hybrid evaluates after every generation, not every eval_every steps."""
+    """The evaluation settings of ``algo``: a hybrid evaluates after every generation,
+    not every eval_every steps."""
     fields = config_fields(EvalConfig)
     if ALGORITHMS[algo].per_generation:
         fields.pop("eval_every")
@@ -140,7 +148,8 @@ def valid_overrides(algo: str) -> list[str]:
 
 
 def coerce(name: str, value: Any, annotation: Any) -> Any:
-    """Check ``value`` against the field's annotation; lists become tuples. Raises ValueError."""
+    """Check ``value`` against the field's annotation; lists become tuples. Raises
+    ValueError."""
     origin, args = typing.get_origin(annotation), typing.get_args(annotation)
     if value is None and type(None) in args:
         return None
@@ -205,7 +214,8 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         )
     agent_kwargs = {k: coerce(k, v, agent_fields[k]) for k, v in overrides.items() if k in agent_fields}
     eval_kwargs = {k: coerce(k, v, evaluation_fields[k]) for k, v in overrides.items() if k in evaluation_fields}
-    # the small tasks of the book bring their own warm-up and learning rate (erl_lite.TASKS)
+    # the small tasks of the book bring their own warm-up and learning rate
+    # (erl_lite.TASKS)
     task = TASKS.get(env) if isinstance(env, str) else None
     if "start_steps" in agent_fields and agent_kwargs.get("start_steps") is None:
         agent_kwargs["start_steps"] = (
@@ -239,18 +249,21 @@ MAX_STEPS = 10**9
 
 
 def check_label(label: str | None) -> None:
-    """A method label names run directories and table columns: letters, digits, '.', '_', '-'."""
+    """A method label names run directories and table columns: letters, digits, '.',
+    '_', '-'."""
     if label is None:
         return
     if not isinstance(label, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", label):
         raise ValueError(f"label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got {label!r}")
 
 
-# -- the public entry point -----------------------------------------------------------------
+# -- the public entry point
+# -----------------------------------------------------------------
 
 
 def make_agent(algo: str, agent_config, env: gym.Env, seed: int):
-    """A fresh agent of ``algo`` for ``env`` (network initialisation draws from torch's RNG)."""
+    """A fresh agent of ``algo`` for ``env`` (network initialisation draws from torch's
+    RNG)."""
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     spec = ALGORITHMS[algo]
     inner = {"inner": spec.inner} if spec.inner is not None else {}
@@ -266,26 +279,31 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     algo : str
         One of ``erl_lite.ALGORITHMS``: "reinforce", "ddpg", "td3", "sac", ...
     env : str or callable
-        A Gymnasium id or a callable returning a Gymnasium env with a bounded Box action space.
+        A Gymnasium id or a callable returning a Gymnasium env with a bounded Box action
+        space.
     steps : int
-        The budget: every environment step of training counts, the random warm-up included.
+        The budget: every environment step of training counts, the random warm-up
+        included.
     seed : int
-        Seeds torch, the action noise, the replay sampling and the env resets: the same seed
-        gives the same curve on the same machine.
+        Seeds torch, the action noise, the replay sampling and the env resets: the same
+        seed gives the same curve on the same machine.
     out : path, optional
-        A run directory: config.json, curve.csv, checkpoint.pt, policy.pt, done. An interrupted
-        run resumes from its last checkpoint; a finished run is loaded, not retrained.
+        A run directory: config.json, curve.csv, checkpoint.pt, policy.pt, done. An
+        interrupted run resumes from its last checkpoint; a finished run is loaded, not
+        retrained.
     progress : bool
         Show a tqdm progress bar (steps/s and the last evaluation).
     tensorboard : bool
-        Also write TensorBoard events to ``out/tensorboard`` (evaluation returns, losses every
-        1,000 steps, steps per second): ``tensorboard --logdir runs``. Needs ``out``.
+        Also write TensorBoard events to ``out/tensorboard`` (evaluation returns, losses
+        every 1,000 steps, steps per second): ``tensorboard --logdir runs``. Needs
+        ``out``.
     label : str, optional
         The method's name in ``compare``'s tables when it is not the algorithm's, e.g.
-        ``"td3-3updates"`` for TD3 with ``updates_per_step=3`` (recorded in config.json).
+        ``"td3-3updates"`` for TD3 with ``updates_per_step=3`` (recorded in
+        config.json).
     **overrides
-        Hyperparameters (see ``valid_overrides(algo)`` and each agent's config docstring),
-        e.g. ``batch_size=128, eval_every=1000``.
+        Hyperparameters (see ``valid_overrides(algo)`` and each agent's config
+        docstring), e.g. ``batch_size=128, eval_every=1000``.
 
     Returns
     -------
@@ -294,9 +312,9 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     Raises
     ------
     ValueError
-        For an unknown algorithm, env id or hyperparameter, a non-positive budget, an env
-        without a bounded Box action space, or an ``out`` that holds another run. Nothing is
-        written to disk then.
+        For an unknown algorithm, env id or hyperparameter, a non-positive budget, an
+        env without a bounded Box action space, or an ``out`` that holds another run.
+        Nothing is written to disk then.
     NonFiniteLossError, NonFiniteEnvError
         If a loss becomes NaN or infinite (the last good checkpoint is kept).
     CheckpointError
@@ -313,7 +331,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     try:
         resume = None
         if run_dir is not None:
-            status = run_dir.open(config)  # checked against config.json and held by this process
+            # checked against config.json and held by this process
+            status = run_dir.open(config)
             if status == FINISHED:
                 return load_run(run_dir, config, train_env)
             if status == RESUME:
@@ -348,7 +367,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
 
 
 def load(path: str | Path) -> Run:
-    """A finished run read back from its directory: ``erl.load("runs/td3-Hopper-v5-seed0")``.
+    """A finished run read back from its directory:
+    ``erl.load("runs/td3-Hopper-v5-seed0")``.
 
     Returns the Run (curve, config, final policy, and the hybrids' generations) without
     training; the agent holds only the final actor (the CEM mean for the hybrids).
@@ -369,7 +389,8 @@ def load(path: str | Path) -> Run:
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
     """A finished run read back from its directory: curve, config and final policy."""
     state = load_trusted(run_dir.policy_path, POLICY_FORMAT)
-    # older runs: without the fields they predate (read as they ran) and the ones since removed
+    # older runs: without the fields they predate (read as they ran) and the ones since
+    # removed
     fields = config_fields(ALGORITHMS[config["algo"]].config)
     config = upgrade_config(config, {*fields, "algo", "env", "steps", "seed", "label"})
     agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed", "label")}, config.get("label"))

@@ -4,8 +4,9 @@
     erl.save_video(frames, "hopper.mp4")            # or .gif
     python -m erl_lite video runs/cem-sac-Hopper-v5-seed0 --out hopper.mp4
 
-MuJoCo renders off-screen (set ``MUJOCO_GL=egl`` on a machine without a display). The policy
-acts in the env's own action space, as ``Run.policy`` and ``erl.load(...).policy`` do.
+MuJoCo renders off-screen (set ``MUJOCO_GL=egl`` on a machine without a display). The
+policy acts in the env's own action space, as ``Run.policy`` and
+``erl.load(...).policy`` do.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
     width, height : int
         Frame size in pixels.
     frame_every : int
-        Keep every k-th frame (MuJoCo tasks step at 50 to 125 Hz; 2-4 gives a smaller video).
+        Keep every k-th frame (MuJoCo tasks step at 50 to 125 Hz; 2-4 gives a smaller
+        video).
 
     Returns
     -------
@@ -50,9 +52,11 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
     if frame_every < 1 or max_steps < 1:
         raise ValueError(f"frame_every and max_steps must be positive, got {frame_every} and {max_steps}")
     try:
-        env = gym.make(env_id, render_mode="rgb_array", width=width, height=height)  # MuJoCo's renderer takes a size
+        # MuJoCo's renderer takes a size
+        env = gym.make(env_id, render_mode="rgb_array", width=width, height=height)
     except TypeError:
-        env = gym.make(env_id, render_mode="rgb_array")  # the classic-control tasks draw at their own size
+        # the classic-control tasks draw at their own size
+        env = gym.make(env_id, render_mode="rgb_array")
     try:
         obs, _ = env.reset(seed=seed)
         try:
@@ -72,7 +76,8 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
 
 
 def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30) -> Path:
-    """Write ``frames`` to ``path``: an mp4 (H.264, through imageio-ffmpeg) or, for ``.gif``, a gif."""
+    """Write ``frames`` to ``path``: an mp4 (H.264, through imageio-ffmpeg) or, for
+    ``.gif``, a gif."""
     path = Path(path)
     if not frames:
         raise ValueError("no frames to save")

@@ -1,29 +1,32 @@
-"""Executing the book's notebooks, with their widgets, without stalls: a fix for nbclient's
-wait on the kernel's reply, and the settings of the book's build at each scale.
+"""Executing the book's notebooks, with their widgets, without stalls: a fix for
+nbclient's wait on the kernel's reply, and the settings of the book's build at each
+scale.
 
-**The stall.** nbclient, which both ``jupyter-book build`` (through myst-nb and jupyter-cache)
-and ``pytest --nbmake`` use to execute a notebook, plays the part of the front end for the
-Output widget: each output that lands in an Output widget (every ``widgets.interact`` puts its
-figure in one) is sent back to the kernel as the widget's new state, a ``comm_msg`` on the shell
-channel, while nbclient waits on that same channel for the cell's ``execute_reply``. The send
-goes through jupyter_client's ``Session.send``, which writes to a blocking *shadow* of the
-zmq.asyncio socket. libzmq processes the socket's pending commands during any send, which
-clears the socket's edge-triggered file descriptor; zmq.asyncio re-checks ``zmq.EVENTS`` after
-its own sends, but a send through the shadow bypasses it. When the ``execute_reply`` arrives
-just before such a send, its wake-up is consumed: the reply sits in the socket, the kernel is
-idle, and nbclient sleeps until the cell's timeout, when the poll's last look finds the reply
-and the execution goes on as if nothing had happened (after 300 s under nbmake, 1,800 s in
-the book's build). Upstream: jupyter/nbclient#312, jupyter/jupyter_client#1059 (both open).
+**The stall.** nbclient, which both ``jupyter-book build`` (through myst-nb and
+jupyter-cache) and ``pytest --nbmake`` use to execute a notebook, plays the part of the
+front end for the Output widget: each output that lands in an Output widget (every
+``widgets.interact`` puts its figure in one) is sent back to the kernel as the widget's
+new state, a ``comm_msg`` on the shell channel, while nbclient waits on that same
+channel for the cell's ``execute_reply``. The send goes through jupyter_client's
+``Session.send``, which writes to a blocking *shadow* of the zmq.asyncio socket. libzmq
+processes the socket's pending commands during any send, which clears the socket's
+edge-triggered file descriptor; zmq.asyncio re-checks ``zmq.EVENTS`` after its own
+sends, but a send through the shadow bypasses it. When the ``execute_reply`` arrives
+just before such a send, its wake-up is consumed: the reply sits in the socket, the
+kernel is idle, and nbclient sleeps until the cell's timeout, when the poll's last look
+finds the reply and the execution goes on as if nothing had happened (after 300 s under
+nbmake, 1,800 s in the book's build). Upstream: jupyter/nbclient#312,
+jupyter/jupyter_client#1059 (both open).
 
 :func:`install` re-arms the socket after each send of an asyncio channel (reading
-``zmq.EVENTS`` through the asyncio socket schedules the handlers of the waiting poll). The root
-``conftest.py`` calls it for nbmake; the book's build loads this module as a Sphinx extension
-(``_config.yml``), where :func:`setup` calls it and also
+``zmq.EVENTS`` through the asyncio socket schedules the handlers of the waiting poll).
+The root ``conftest.py`` calls it for nbmake; the book's build loads this module as a
+Sphinx extension (``_config.yml``), where :func:`setup` calls it and also
 
-* keys the execution cache on the scale: the outputs of ``ERL_LITE_SCALE=smoke`` are cached in
-  ``_build/.jupyter_cache/smoke``, those of ``book`` in ``_build/.jupyter_cache/book``, and a
-  change of scale makes Sphinx read every page again (so a page never shows another scale's
-  outputs);
+* keys the execution cache on the scale: the outputs of ``ERL_LITE_SCALE=smoke`` are
+  cached in ``_build/.jupyter_cache/smoke``, those of ``book`` in
+  ``_build/.jupyter_cache/book``, and a change of scale makes Sphinx read every page
+  again (so a page never shows another scale's outputs);
 * sets the per-cell timeout of the scale (:data:`CELL_TIMEOUT`).
 """
 
@@ -32,19 +35,20 @@ from __future__ import annotations
 from pathlib import Path
 
 CELL_TIMEOUT = {"smoke": 300, "book": 600, "paper": None}
-"""Seconds a cell may run before its execution fails, per scale (None: no limit). At the book
-scale no cell needs 5 minutes on 2 cores (the slowest chapter, 5, takes about 5 minutes in all):
-the limit is twice that; the paper scale trains for hours."""
+"""Seconds a cell may run before its execution fails, per scale (None: no limit). At the
+book scale no cell needs 5 minutes on 2 cores (the slowest chapter, 5, takes about 5
+minutes in all): the limit is twice that; the paper scale trains for hours."""
 
 NOTEBOOK_TIMEOUT = {"smoke": 1200, "book": 3600, "paper": None}
-"""Seconds a whole notebook may take under ``pytest --nbmake`` (pytest-timeout), per scale: a
-backstop for a hang outside a cell (the kernel's start or shutdown)."""
+"""Seconds a whole notebook may take under ``pytest --nbmake`` (pytest-timeout), per
+scale: a backstop for a hang outside a cell (the kernel's start or shutdown)."""
 
 _ORIGINAL_SEND = None
 
 
 def install() -> None:
-    """Make each send on an asyncio kernel channel re-arm the socket's waiting poll (idempotent)."""
+    """Make each send on an asyncio kernel channel re-arm the socket's waiting poll
+    (idempotent)."""
     global _ORIGINAL_SEND
     import zmq
     from jupyter_client.channels import AsyncZMQSocketChannel
@@ -58,8 +62,10 @@ def install() -> None:
         socket = self.socket
         if socket is not None and not socket.closed:
             try:
-                socket.get(zmq.EVENTS)  # zmq.asyncio schedules the waiting recv/poll if a message is in
-            except zmq.ZMQError:  # the context is being torn down: nothing waits any more
+                # zmq.asyncio schedules the waiting recv/poll if a message is in
+                socket.get(zmq.EVENTS)
+            # the context is being torn down: nothing waits any more
+            except zmq.ZMQError:
                 pass
 
     send.__doc__ = (original.__doc__ or "") + " (then re-arms the socket's poll: erl_lite.widgets.install)"
@@ -67,7 +73,8 @@ def install() -> None:
 
 
 def cell_timeout(scale: str | None = None) -> int:
-    """The per-cell timeout of ``scale`` (default: ``ERL_LITE_SCALE``) in seconds; -1 for none."""
+    """The per-cell timeout of ``scale`` (default: ``ERL_LITE_SCALE``) in seconds; -1
+    for none."""
     from . import scale as current_scale
 
     value = CELL_TIMEOUT[scale or current_scale()]
@@ -79,8 +86,10 @@ def _configure_build(app, config) -> None:
 
     from . import scale as current_scale
 
-    scale = current_scale()  # an unknown ERL_LITE_SCALE stops the build here, with the valid names
-    config.erl_lite_scale = scale  # an 'env' value: a new scale makes Sphinx read every page again
+    # an unknown ERL_LITE_SCALE stops the build here, with the valid names
+    scale = current_scale()
+    # an 'env' value: a new scale makes Sphinx read every page again
+    config.erl_lite_scale = scale
     base = Path(config.nb_execution_cache_path) if config.nb_execution_cache_path else Path(app.outdir).parent / ".jupyter_cache"
     config.nb_execution_cache_path = str(base / scale)
     config.nb_execution_timeout = cell_timeout(scale)
@@ -89,8 +98,10 @@ def _configure_build(app, config) -> None:
 
 
 def setup(app) -> dict:
-    """Sphinx extension (``sphinx: extra_extensions: [erl_lite.widgets]`` in ``_config.yml``)."""
+    """Sphinx extension (``sphinx: extra_extensions: [erl_lite.widgets]`` in
+    ``_config.yml``)."""
     install()
     app.add_config_value("erl_lite_scale", "book", "env")
-    app.connect("config-inited", _configure_build, priority=400)  # before myst-nb reads its settings
+    # before myst-nb reads its settings
+    app.connect("config-inited", _configure_build, priority=400)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -16,7 +16,8 @@ INTERVAL = re.compile(r"^([\[(])\s*(-?inf|-?[0-9.e-]+)\s*,\s*(-?inf|-?[0-9.e-]+)
 
 
 def in_interval(value: float, interval: str) -> bool:
-    """Whether ``value`` lies in ``interval``, written as in mathematics: "(0, 1]", "[1, inf)"."""
+    """Whether ``value`` lies in ``interval``, written as in mathematics: "(0, 1]", "[1,
+    inf)"."""
     match = INTERVAL.match(interval)
     if match is None:
         raise ValueError(f"not an interval: {interval!r}")
@@ -29,7 +30,8 @@ def in_interval(value: float, interval: str) -> bool:
 
 class Validated:
     """A config that checks itself when built: ``valid`` maps a field to its interval of
-    valid values (merged along the class hierarchy); ``check`` adds checks across fields."""
+    valid values (merged along the class hierarchy); ``check`` adds checks across
+    fields."""
 
     valid: ClassVar[dict[str, str]] = {}
 
@@ -75,8 +77,8 @@ class OffPolicyConfig(Validated):
         Capacity of the replay buffer.
     start_steps : int or None
         Environment steps of uniformly random actions before the policy acts and the
-        updates start. ``None``: the task's value from ``erl_lite.TASKS`` (small tasks with
-        small budgets), otherwise the algorithm's paper default.
+        updates start. ``None``: the task's value from ``erl_lite.TASKS`` (small tasks
+        with small budgets), otherwise the algorithm's paper default.
     updates_per_step : int
         Gradient updates after each environment step.
     """
@@ -102,19 +104,23 @@ class OffPolicyConfig(Validated):
 
 @runtime_checkable
 class Agent(Protocol):
-    """What ``train`` and its loops need of an agent (REINFORCE, DDPG, TD3, SAC, and the hybrids).
+    """What ``train`` and its loops need of an agent (REINFORCE, DDPG, TD3, SAC, and the
+    hybrids).
 
     Built as ``Agent(obs_dim, act_dim, config, seed=...)``; actions live in [-1, 1].
     """
 
-    actor: torch.nn.Module  # the policy network (the CEM mean for the hybrids): what policy.pt holds
-    num_updates: int  # gradient updates so far (critic mini-batches): the curve's "updates"
+    # the policy network (the CEM mean for the hybrids): what policy.pt holds
+    actor: torch.nn.Module
+    # gradient updates so far (critic mini-batches): the curve's "updates"
+    num_updates: int
 
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
         """An action for ``obs``: exploring (noise, sampling) or deterministic."""
 
     def state_dict(self) -> dict:
-        """Everything a checkpoint must hold to continue exactly (networks, optimisers, counters, RNG)."""
+        """Everything a checkpoint must hold to continue exactly (networks, optimisers,
+        counters, RNG)."""
 
     def load_state_dict(self, state: dict) -> None:
         """Continue from ``state_dict()``'s output."""
@@ -122,7 +128,8 @@ class Agent(Protocol):
 
 @runtime_checkable
 class GradientAgent(Agent, Protocol):
-    """An off-policy agent the hybrids can put inside (TD3 for CEM-TD3 and eTD3, SAC for CEM-SAC)."""
+    """An off-policy agent the hybrids can put inside (TD3 for CEM-TD3 and eTD3, SAC for
+    CEM-SAC)."""
 
     config: Any
 
@@ -139,8 +146,9 @@ def to_tensor(obs: np.ndarray) -> torch.Tensor:
 
 
 class CheckpointMixin:
-    """``state_dict`` / ``load_state_dict`` over the modules and optimisers named in ``state_parts``,
-    plus the update counter and, where the agent has one, its NumPy RNG."""
+    """``state_dict`` / ``load_state_dict`` over the modules and optimisers named in
+    ``state_parts``, plus the update counter and, where the agent has one, its NumPy
+    RNG."""
 
     state_parts: tuple[str, ...] = ()
 

@@ -4,7 +4,8 @@ Thesis 2.2.2. Per mini-batch (s, a, r, s', d) from the replay buffer D:
 
     y   = r + gamma (1 - d) Q'(s', pi'(s'))
     phi <- phi - lr grad (Q(s, a) - y)^2
-    theta <- theta + lr grad Q(s, pi(s))       (deterministic policy gradient, Silver et al.)
+    theta <- theta + lr grad Q(s, pi(s))       (deterministic policy gradient,
+                                                Silver et al.)
     phi' <- (1 - tau) phi' + tau phi,  theta' <- (1 - tau) theta' + tau theta
 """
 
@@ -24,7 +25,8 @@ from .base import CheckpointMixin, OffPolicyConfig, to_tensor
 
 @dataclass
 class DDPGConfig(OffPolicyConfig):
-    """Hyperparameters of DDPG (Fujimoto et al.'s re-tuned "OurDDPG", to compare with TD3).
+    """Hyperparameters of DDPG (Fujimoto et al.'s re-tuned "OurDDPG", to compare with
+    TD3).
 
     Attributes
     ----------

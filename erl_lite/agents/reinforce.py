@@ -1,11 +1,12 @@
-"""REINFORCE: the Monte Carlo policy gradient (Williams, 1992), with reward-to-go and a baseline.
+"""REINFORCE: the Monte Carlo policy gradient (Williams, 1992), with reward-to-go and a
+baseline.
 
 Thesis 2.2.1. After each batch of complete episodes collected with pi_theta:
 
-    G_t = sum_{k >= t} gamma^(k - t) r_k                       (reward-to-go)
-    A_t = G_t - b(s_t)                                          (baseline: V_phi(s_t), mean G, or 0)
+    G_t = sum_{k >= t} gamma^(k - t) r_k             (reward-to-go)
+    A_t = G_t - b(s_t)                               (baseline: V_phi(s_t), mean G, or 0)
     theta <- theta + lr grad (1/|D|) sum_t log pi_theta(a_t|s_t) A_t
-    phi   <- argmin_phi sum_t (V_phi(s_t) - G_t)^2               (a few gradient steps)
+    phi   <- argmin_phi sum_t (V_phi(s_t) - G_t)^2   (a few gradient steps)
 
 On-policy: the batch is discarded after the update.
 """
@@ -40,16 +41,19 @@ class ReinforceConfig(Validated):
     gamma : float, default 0.99
         Discount of the reward-to-go.
     steps_per_update : int, default 2,000
-        Environment steps collected per policy update (whole episodes: the last one may run
-        past it). Not a mini-batch size: the off-policy agents' ``batch_size`` is one.
+        Environment steps collected per policy update (whole episodes: the last one may
+        run past it). Not a mini-batch size: the off-policy agents' ``batch_size`` is
+        one.
     baseline : {"value", "mean", "none"}, default "value"
         b(s_t): a learned V_phi(s_t), the batch mean of G_t, or nothing.
     value_updates : int, default 40
         Gradient steps of V_phi per batch.
     initial_log_std : float, default -0.5
-        The policy is N(mu_theta(s), diag(exp(log_std))^2) with a learned, state-independent log_std.
+        The policy is N(mu_theta(s), diag(exp(log_std))^2) with a learned,
+        state-independent log_std.
     normalize_advantages : bool, default True
-        Scale A_t to zero mean and unit variance within the batch (a common variance reduction).
+        Scale A_t to zero mean and unit variance within the batch (a common variance
+        reduction).
     """
 
     hidden_sizes: tuple[int, ...] = (64, 64)
@@ -73,7 +77,8 @@ class ReinforceConfig(Validated):
 
 
 class GaussianPolicy(nn.Module):
-    """pi_theta(a|s) = N(mu_theta(s), diag(sigma)^2), sigma = exp(log_std) a free parameter."""
+    """pi_theta(a|s) = N(mu_theta(s), diag(sigma)^2), sigma = exp(log_std) a free
+    parameter."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes=(64, 64), initial_log_std: float = -0.5):
         super().__init__()
@@ -89,7 +94,8 @@ class GaussianPolicy(nn.Module):
 
 
 def reward_to_go(rewards: np.ndarray, gamma: float, bootstrap: float = 0.0) -> np.ndarray:
-    """G_t = r_t + gamma G_{t+1}, with G_T = ``bootstrap`` (0 when the episode terminated)."""
+    """G_t = r_t + gamma G_{t+1}, with G_T = ``bootstrap`` (0 when the episode
+    terminated)."""
     returns = np.empty(len(rewards), dtype=np.float64)
     running = bootstrap
     for t in range(len(rewards) - 1, -1, -1):
@@ -104,8 +110,9 @@ class Reinforce(CheckpointMixin):
     Parameters
     ----------
     obs_dim, act_dim : int
-        Sizes of an observation and of an action (actions live in [-1, 1]; samples outside
-        are clipped by the environment loop, the log-probability uses the sample itself).
+        Sizes of an observation and of an action (actions live in [-1, 1]; samples
+        outside are clipped by the environment loop, the log-probability uses the sample
+        itself).
     config : ReinforceConfig
     seed : int, optional
         Seeds the action sampling.
@@ -139,8 +146,9 @@ class Reinforce(CheckpointMixin):
     def update(self, episodes: list[dict]) -> dict[str, torch.Tensor]:
         """One policy-gradient step on a batch of episodes.
 
-        Each episode is a dict with ``obs`` (T, obs_dim), ``action`` (T, act_dim), ``reward`` (T,)
-        and ``bootstrap``: V(s_T) if it was truncated, 0 if it terminated.
+        Each episode is a dict with ``obs`` (T, obs_dim), ``action`` (T, act_dim),
+        ``reward`` (T,) and ``bootstrap``: V(s_T) if it was truncated, 0 if it
+        terminated.
         """
         cfg = self.config
         self.num_updates += 1

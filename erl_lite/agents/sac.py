@@ -1,13 +1,15 @@
 """SAC: Soft Actor-Critic (Haarnoja et al., 2018).
 
-Thesis 2.2.6; CEC paper Algorithm 1. Per mini-batch (s, a, r, s', d) from the replay buffer D:
+Thesis 2.2.6; CEC paper Algorithm 1. Per mini-batch (s, a, r, s', d) from the replay
+buffer D:
 
     a' ~ pi(.|s')
     y   = r + gamma (1 - d) (min_{i=1,2} Q'_i(s', a') - alpha log pi(a'|s'))
     phi_i <- phi_i - lr grad sum_i (Q_i(s, a) - y)^2
     a~ ~ pi(.|s) (reparameterised)
     theta <- theta - lr grad mean(alpha log pi(a~|s) - min_i Q_i(s, a~))
-    [automatic temperature: log alpha <- log alpha - lr grad -log alpha (log pi(a~|s) + H_target)]
+    [automatic temperature:
+        log alpha <- log alpha - lr grad -log alpha (log pi(a~|s) + H_target)]
     phi'_i <- (1 - tau) phi'_i + tau phi_i
 """
 
@@ -39,11 +41,12 @@ class SACConfig(OffPolicyConfig):
     batch_size : int, default 256
     buffer_size : int, default 1,000,000
     start_steps : int or None, default None
-        Random warm-up; ``None`` takes the task's value, else 10,000 (Tianshou's default).
+        Random warm-up; ``None`` takes the task's value, else 10,000 (Tianshou's
+        default).
     updates_per_step : int, default 1
     alpha : float, default 0.05
-        Temperature: the weight of the entropy bonus. Fixed, as in the thesis and the CEC paper,
-        unless ``autotune_alpha``; then it is the initial value.
+        Temperature: the weight of the entropy bonus. Fixed, as in the thesis and the
+        CEC paper, unless ``autotune_alpha``; then it is the initial value.
     autotune_alpha : bool, default False
         Learn alpha so that the policy's entropy tracks ``target_entropy``.
     target_entropy : float or None, default None
@@ -65,7 +68,8 @@ class SACConfig(OffPolicyConfig):
 
 
 class SAC(CheckpointMixin):
-    """A SAC agent: tanh-Gaussian actor, twin critics and their targets, the temperature.
+    """A SAC agent: tanh-Gaussian actor, twin critics and their targets, the
+    temperature.
 
     Parameters
     ----------
@@ -73,8 +77,8 @@ class SAC(CheckpointMixin):
         Sizes of an observation and of an action (actions live in [-1, 1]).
     config : SACConfig
     seed : int, optional
-        Unused (SAC's sampling draws from torch's global RNG, which ``erl.train`` seeds); kept
-        so that every agent has the same constructor.
+        Unused (SAC's sampling draws from torch's global RNG, which ``erl.train``
+        seeds); kept so that every agent has the same constructor.
     """
 
     state_parts = ("actor", "critic", "target_critic", "actor_optimizer", "critic_optimizer")
@@ -98,7 +102,8 @@ class SAC(CheckpointMixin):
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
-        """A sample a ~ pi(.|s) when exploring, the deterministic tanh(mean) otherwise."""
+        """A sample a ~ pi(.|s) when exploring, the deterministic tanh(mean)
+        otherwise."""
         obs_t = to_tensor(obs)
         if explore:
             return self.actor(obs_t)[0].numpy()
@@ -106,7 +111,8 @@ class SAC(CheckpointMixin):
 
     @torch.no_grad()
     def target(self, batch: Batch) -> torch.Tensor:
-        """The soft TD target y = r + gamma (1 - d) (min_i Q'_i(s', a') - alpha log pi(a'|s')), a' ~ pi(.|s')."""
+        """The soft TD target y = r + gamma (1 - d) (min_i Q'_i(s', a') - alpha log
+        pi(a'|s')), a' ~ pi(.|s')."""
         next_action, next_log_prob = self.actor(batch.next_obs)
         target_q = self.target_critic(batch.next_obs, next_action).min(dim=0).values
         return batch.reward + self.config.gamma * (1.0 - batch.done) * (target_q - self.log_alpha.exp() * next_log_prob)
@@ -146,7 +152,8 @@ class SAC(CheckpointMixin):
         return losses
 
     def load_actor(self, flat_params: np.ndarray) -> None:
-        """Swap in an actor (CEM-SAC): actor <- theta, fresh actor optimiser; critics and alpha stay."""
+        """Swap in an actor (CEM-SAC): actor <- theta, fresh actor optimiser; critics
+        and alpha stay."""
         set_flat_params(self.actor, flat_params)
         self.actor_optimizer = adam(self.actor.parameters(), self.config.actor_lr)
 

@@ -2,11 +2,11 @@
 
 Thesis 2.2.5, Algorithm 1. Per mini-batch (s, a, r, s', d) from the replay buffer D:
 
-    a'  = clip(pi'(s') + clip(eps, -c, c), -1, 1),      eps ~ N(0, sigma_target^2)
-    y   = r + gamma (1 - d) min_{i=1,2} Q'_i(s', a')     (clipped double Q)
-    phi_i <- phi_i - lr grad sum_i (Q_i(s, a) - y)^2     (both critics regress on y)
+    a'  = clip(pi'(s') + clip(eps, -c, c), -1, 1),    eps ~ N(0, sigma_target^2)
+    y   = r + gamma (1 - d) min_{i=1,2} Q'_i(s', a')   (clipped double Q)
+    phi_i <- phi_i - lr grad sum_i (Q_i(s, a) - y)^2   (both critics regress on y)
     every d_policy updates:
-        theta <- theta + lr grad Q_1(s, pi(s))            (deterministic policy gradient)
+        theta <- theta + lr grad Q_1(s, pi(s))          (deterministic policy gradient)
         phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta
 """
 
@@ -37,10 +37,12 @@ class TD3Config(OffPolicyConfig):
     batch_size : int, default 256
     buffer_size : int, default 1,000,000
     start_steps : int or None, default None
-        Random warm-up; ``None`` takes the task's value, else 25,000 (eTD3 code; CEM-RL: 10,000).
+        Random warm-up; ``None`` takes the task's value, else 25,000 (eTD3 code; CEM-RL:
+        10,000).
     updates_per_step : int, default 1
     exploration_noise : float, default 0.1
-        Std of the Gaussian noise on the action while collecting: a = clip(pi(s) + N(0, 0.1), -1, 1).
+        Std of the Gaussian noise on the action while collecting: a = clip(pi(s) + N(0,
+        0.1), -1, 1).
     policy_noise : float, default 0.2
         Std of the target policy smoothing noise.
     noise_clip : float, default 0.5
@@ -100,7 +102,8 @@ class TD3(CheckpointMixin):
 
     @torch.no_grad()
     def target(self, batch: Batch) -> torch.Tensor:
-        """The TD target y = r + gamma (1 - d) min_i Q'_i(s', a') with the smoothed target action a'."""
+        """The TD target y = r + gamma (1 - d) min_i Q'_i(s', a') with the smoothed
+        target action a'."""
         cfg = self.config
         # a' = clip(pi'(s') + clip(eps, -c, c), -1, 1),  eps ~ N(0, policy_noise^2)
         noise = (torch.randn_like(batch.action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
@@ -110,8 +113,8 @@ class TD3(CheckpointMixin):
         return batch.reward + cfg.gamma * (1.0 - batch.done) * target_q
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """One TD3 update on a mini-batch: the critics, and every ``policy_delay`` updates the
-        actor and the targets. Returns the losses (as tensors)."""
+        """One TD3 update on a mini-batch: the critics, and every ``policy_delay``
+        updates the actor and the targets. Returns the losses (as tensors)."""
         self.num_updates += 1
         losses = {"critic_loss": self.update_critic(batch)}
         if self.num_updates % self.config.policy_delay == 0:
@@ -120,7 +123,8 @@ class TD3(CheckpointMixin):
         return losses
 
     def update_critic(self, batch: Batch) -> torch.Tensor:
-        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2; returns the loss."""
+        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2; returns the
+        loss."""
         y = self.target(batch)
         q = self.critic(batch.obs, batch.action)
         critic_loss = ((q - y) ** 2).mean(dim=1).sum()
@@ -139,11 +143,13 @@ class TD3(CheckpointMixin):
         return actor_loss.detach()
 
     def update_targets(self) -> None:
-        """phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta."""
+        """phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau
+        theta."""
         polyak_update(self.target_params, self.online_params, self.config.tau)
 
     def load_actor(self, flat_params: np.ndarray) -> None:
-        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta, fresh actor optimiser."""
+        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta, fresh actor
+        optimiser."""
         set_flat_params(self.actor, flat_params)
         self.target_actor.load_state_dict(self.actor.state_dict())
         self.actor_optimizer = adam(self.actor.parameters(), self.config.actor_lr)

@@ -9,7 +9,8 @@ CEM-TD3 adds one shared TD3 critic pair that improves half of them by gradient s
             for the first N/2 actors, one at a time:
                 load it into the TD3 actor and target actor, fresh actor optimiser
                 (2 actor_steps / N) critic updates, then actor_steps actor updates
-                (actor_steps = environment steps of the previous generation; no interaction)
+                (actor_steps = environment steps of the previous generation;
+                 no interaction)
                 write the actor back
         evaluate every actor for one episode (no noise): fitness; transitions -> buffer
         refit CEM on the N/2 best
@@ -86,15 +87,16 @@ def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int, pop_size: int | None =
 
 @dataclass
 class CEMConfig(CEMParams):
-    """Hyperparameters of CEM policy search over a deterministic actor (the book's appendix).
+    """Hyperparameters of CEM policy search over a deterministic actor (the book's
+    appendix).
 
     Attributes
     ----------
     hidden_sizes : tuple of int, default (256, 256)
         The actor whose flattened parameters CEM searches.
     parallel_eval : bool, default True
-        Evaluate the population side by side (one batched forward over N envs) rather than
-        one actor after another; both take the same actions.
+        Evaluate the population side by side (one batched forward over N envs) rather
+        than one actor after another; both take the same actions.
     (and those of CEMParams: pop_size, sigma_init, extra_var, extra_var_limit,
     extra_var_decay, elitism, antithetic, shrink_by_elites)
     """
@@ -118,8 +120,8 @@ class CEMTD3Config(CEMParams, TD3Config):
         generations fill the buffer.
     parallel_eval : bool, default True
         Evaluate the population side by side, as for CEM.
-    (and those of TD3Config and CEMParams; exploration_noise and updates_per_step are unused:
-    the population is evaluated without noise and trained between generations)
+    (and those of TD3Config and CEMParams; exploration_noise and updates_per_step are
+    unused: the population is evaluated without noise and trained between generations)
     """
 
     batch_size: int = 100
@@ -131,25 +133,30 @@ class CEMTD3Config(CEMParams, TD3Config):
 
 
 class CEMRL:
-    """A population of actors searched by sep-CEM, with (CEM-TD3) or without (CEM) a TD3 critic.
+    """A population of actors searched by sep-CEM, with (CEM-TD3) or without (CEM) a TD3
+    critic.
 
-    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy`` runs.
+    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy``
+    runs.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config, seed: int | None = None,
                  inner: type[GradientAgent] | None = None):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
-        self.td3 = inner(obs_dim, act_dim, config, seed=agent_seed) if inner is not None else None  # CEM-TD3's TD3
+        # CEM-TD3's TD3
+        self.td3 = inner(obs_dim, act_dim, config, seed=agent_seed) if inner is not None else None
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         if self.td3 is not None:
-            self.actor.load_state_dict(self.td3.actor.state_dict())  # mu_0 = the TD3 actor's initialisation
+            # mu_0 = the TD3 actor's initialisation
+            self.actor.load_state_dict(self.td3.actor.state_dict())
         self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed)
         self.num_updates = 0  # critic mini-batch updates of the gradient phases so far
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
-        """The CEM mean's action (CEM explores through its population, not through noise)."""
+        """The CEM mean's action (CEM explores through its population, not through
+        noise)."""
         return self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
 
     def sync_mean(self) -> None:
@@ -179,7 +186,8 @@ def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuf
     n_grad = len(population) // 2
     critic_steps = actor_steps // n_grad  # = 2 actor_steps / N
     for i in range(n_grad):
-        td3.load_actor(population[i])  # actor and target actor <- theta_i, fresh optimiser
+        # actor and target actor <- theta_i, fresh optimiser
+        td3.load_actor(population[i])
         for _ in range(critic_steps):
             td3.update_critic(buffer.sample(batch_size))
             polyak_update(td3.target_critic, td3.critic, td3.config.tau)
@@ -200,7 +208,8 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
     run.track(agent=algo, log=log, **({"buffer": buffer} if buffer is not None else {}))
     act = deterministic(algo)
 
-    def store(i, *transition):  # actor i's transition (s, a, r, s', terminated) into the buffer
+    # actor i's transition (s, a, r, s', terminated) into the buffer
+    def store(i, *transition):
         buffer.add(*transition)
 
     if not run.resumed:
@@ -208,12 +217,14 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
     while run.step < run.steps:
         # 1. sample N actors
         population = algo.cem.ask()
-        # 2. CEM-TD3: gradient steps for the first half, once start_steps steps were made
+        # 2. CEM-TD3: gradient steps for the first half, once start_steps steps were
+        # made
         gradient_steps = [0] * cfg.pop_size
         actor_steps = log.env_steps_of_last_generation()
         if algo.td3 is not None and run.step > cfg.start_steps and actor_steps > 0:
             gradient_steps = train_half_population(algo, population, buffer, actor_steps, cfg.batch_size)
-        # 3. one episode each (no noise), into the buffer, counted; the budget can cut it short
+        # 3. one episode each (no noise), into the buffer, counted; the budget can cut
+        # it short
         seeds = [int(s) for s in run.rng.integers(2**31, size=cfg.pop_size)]
         fitness, lengths, finished = population_episodes(
             algo.actor, population, envs, seeds, parallel=cfg.parallel_eval,

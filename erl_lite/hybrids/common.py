@@ -25,12 +25,12 @@ class GenerationLog:
 
     Columns: generation; steps (the run's environment steps when the generation ended);
     individual; origin ("cem" or "trained"); fitness (the return of its one-episode
-    evaluation); parent_fitness (a trained actor's f^CEM, else NaN); env_steps (environment
-    steps spent on it: its evaluation episode, or all its training rounds); gradient_steps
-    (CEM-TD3: the actor's gradient steps; eTD3 / CEM-SAC: the agent's updates while it
-    trained, each one critic step plus SAC's actor step or TD3's delayed one); rounds
-    (training rounds, eTD3 / CEM-SAC); elite (kept by the refit); cem_var (mean of the
-    CEM's variance after the refit).
+    evaluation); parent_fitness (a trained actor's f^CEM, else NaN); env_steps
+    (environment steps spent on it: its evaluation episode, or all its training rounds);
+    gradient_steps (CEM-TD3: the actor's gradient steps; eTD3 / CEM-SAC: the agent's
+    updates while it trained, each one critic step plus SAC's actor step or TD3's
+    delayed one); rounds (training rounds, eTD3 / CEM-SAC); elite (kept by the refit);
+    cem_var (mean of the CEM's variance after the refit).
 
     Written to ``generations.csv`` in the run directory as each generation ends.
     """
@@ -45,8 +45,9 @@ class GenerationLog:
         return self.rows[-1]["generation"] if self.rows else 0
 
     def add_generation(self, step: int, individuals: list[dict], cem: SepCEM, told: np.ndarray) -> None:
-        """Record a generation. ``individuals``: dicts with origin, fitness and optionally
-        parent_fitness, env_steps, gradient_steps, rounds; ``told``: which ones the refit saw."""
+        """Record a generation. ``individuals``: dicts with origin, fitness and
+        optionally parent_fitness, env_steps, gradient_steps, rounds; ``told``: which
+        ones the refit saw."""
         fitness = np.array([ind["fitness"] for ind in individuals], dtype=np.float64)
         candidates = np.flatnonzero(told)
         elite = np.zeros(len(individuals), dtype=bool)
@@ -83,7 +84,8 @@ class GenerationLog:
         return [[row[c] for c in GENERATION_COLUMNS] for row in self.rows]
 
     def load_state_dict(self, rows: list) -> None:
-        """Continue from a checkpoint (rows written after it are dropped from the file)."""
+        """Continue from a checkpoint (rows written after it are dropped from the
+        file)."""
         self.rows = [dict(zip(GENERATION_COLUMNS, r, strict=True)) for r in rows]
         if self.path is not None:
             self.frame().to_csv(self.path, index=False)

@@ -7,19 +7,23 @@ for as long as it takes to beat its own starting fitness:
 
     random warm-up: start_steps uniformly random actions into the buffer (counted)
     for each generation:
-        1. sample N/2 actors theta_i^CEM from CEM (elitism: the last is the previous best)
+        1. sample N/2 actors theta_i^CEM from CEM (elitism: the last is the previous
+           best)
         2. one episode each, training-mode actions, into the buffer: fitness f_i^CEM
-        3. for each i: theta_i^EL <- theta_i^CEM, fresh actor optimiser, steps_i = 0; repeat
-               a round: episodes_per_round training episodes (after each environment step,
-                        updates_per_step gradient updates of the agent's own algorithm),
-               then one evaluation episode (training-mode, into the buffer): f_i^EL
-           until f_i^EL > improve_ratio * f_i^CEM or steps_i >= budget_per_actor
-        4. refit CEM on the N/2 best of the N merged individuals {theta^CEM} u {theta^EL}
-        5. evaluate the CEM mean over 10 deterministic episodes (not counted, not buffered)
+        3. for each i: theta_i^EL <- theta_i^CEM, fresh actor optimiser, steps_i = 0;
+               repeat a round: episodes_per_round training episodes (after each
+               environment step, updates_per_step gradient updates of the agent's own
+               algorithm), then one evaluation episode (training-mode, into the buffer):
+               f_i^EL until f_i^EL > improve_ratio * f_i^CEM or steps_i >=
+               budget_per_actor
+        4. refit CEM on the N/2 best of the N merged individuals {theta^CEM} u
+           {theta^EL}
+        5. evaluate the CEM mean over 10 deterministic episodes (not counted, not
+           buffered)
 
 Every environment step counts against the budget; when it runs out in the middle of a
-generation, the generation stops there and CEM is refitted on the individuals that have a
-fitness, so that no method gets more steps than another.
+generation, the generation stops there and CEM is refitted on the individuals that have
+a fitness, so that no method gets more steps than another.
 """
 
 from __future__ import annotations
@@ -43,29 +47,32 @@ from .common import GenerationLog, check_fitness
 
 @dataclass
 class ERLParams:
-    """Hyperparameters of the thesis' scheme (the book's appendix; paper values, reference code in brackets).
+    """Hyperparameters of the thesis' scheme (the book's appendix; paper values,
+    reference code in brackets).
 
     Attributes
     ----------
     improve_ratio : float, default 1.0
-        Train an actor until f^EL > improve_ratio * f^CEM (strictly). [reference code: 1.3;
-        with a negative f^CEM, 1.3 f^CEM is an easier bar than f^CEM.]
+        Train an actor until f^EL > improve_ratio * f^CEM (strictly). [reference code:
+        1.3; with a negative f^CEM, 1.3 f^CEM is an easier bar than f^CEM.]
     budget_per_actor : int, default 5,000
         The most environment steps spent training one actor in a generation (training
         episodes and its evaluation episodes), checked after each round.
     episodes_per_round : int
         Training episodes per round: eTD3 5, CEM-SAC 3.
     updates_per_step : int
-        Gradient updates per environment step in the training episodes: eTD3 3, CEM-SAC 2.
+        Gradient updates per environment step in the training episodes: eTD3 3, CEM-SAC
+        2.
     raised_updates_per_step : int
-        updates_per_step once ``raise_at`` of the budget is used: eTD3 3, CEM-SAC 3 (paper).
-        [reference code of CEM-SAC: 1 raised to 2.]
+        updates_per_step once ``raise_at`` of the budget is used: eTD3 3, CEM-SAC 3
+        (paper). [reference code of CEM-SAC: 1 raised to 2.]
     raise_at : float, default 0.1
         The fraction of the budget after which ``raised_updates_per_step`` applies.
     raise_after_warmup : bool, default True
-        Measure ``raise_at`` against the steps after the random warm-up, as the reference
-        code does (100k: the raise comes at 10,000 + 0.1 x 90,000 = 19,000 steps); False:
-        against all steps (at 10,000, with the first update: what the library did before).
+        Measure ``raise_at`` against the steps after the random warm-up, as the
+        reference code does (100k: the raise comes at 10,000 + 0.1 x 90,000 = 19,000
+        steps); False: against all steps (at 10,000, with the first update: what the
+        library did before).
     """
 
     improve_ratio: float = 1.0
@@ -109,7 +116,8 @@ class ETD3Config(ERLParams, CEMParams, TD3Config):
 
 @dataclass
 class CEMSACConfig(ERLParams, CEMParams, SACConfig):
-    """Hyperparameters of CEM-SAC: those of ERLParams, CEMParams and SACConfig (fixed alpha 0.05).
+    """Hyperparameters of CEM-SAC: those of ERLParams, CEMParams and SACConfig (fixed
+    alpha 0.05).
 
     Attributes
     ----------
@@ -131,17 +139,19 @@ class CEMSACConfig(ERLParams, CEMParams, SACConfig):
 
 
 class ERL:
-    """The shared agent (TD3 for eTD3, SAC for CEM-SAC) and the CEM over its actor's parameters.
+    """The shared agent (TD3 for eTD3, SAC for CEM-SAC) and the CEM over its actor's
+    parameters.
 
-    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy`` runs
-    (deterministically: tanh of the mean for SAC's Gaussian actor).
+    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy``
+    runs (deterministically: tanh of the mean for SAC's Gaussian actor).
     """
 
     def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig, seed: int | None = None,
                  inner: type[GradientAgent] = TD3):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
-        self.agent = inner(obs_dim, act_dim, config, seed=agent_seed)  # TD3 (eTD3) or SAC (CEM-SAC)
+        # TD3 (eTD3) or SAC (CEM-SAC)
+        self.agent = inner(obs_dim, act_dim, config, seed=agent_seed)
         self.actor = copy.deepcopy(self.agent.actor).requires_grad_(False)
         self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed, pop_size=config.pop_size // 2)
 
@@ -170,15 +180,17 @@ class ERL:
 
 
 def updates_per_step_at(step: int, cfg: ETD3Config | CEMSACConfig, steps: int) -> int:
-    """updates_per_step, raised to raised_updates_per_step once raise_at of the budget is used
-    (of the steps after the warm-up, with raise_after_warmup: the reference code's schedule)."""
+    """updates_per_step, raised to raised_updates_per_step once raise_at of the budget
+    is used (of the steps after the warm-up, with raise_after_warmup: the reference
+    code's schedule)."""
     warmup = min(cfg.start_steps, steps) if cfg.raise_after_warmup else 0
     raised = step - warmup >= cfg.raise_at * (steps - warmup)
     return cfg.raised_updates_per_step if raised else cfg.updates_per_step
 
 
 class BudgetSpent(Exception):
-    """The run's budget of environment steps is used up (in the middle of a generation)."""
+    """The run's budget of environment steps is used up (in the middle of a
+    generation)."""
 
 
 def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
@@ -191,7 +203,8 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
 
     def episode(learn: bool) -> tuple[float, int]:
         """One episode of the agent's current actor with training-mode actions, into the
-        buffer; with ``learn``, gradient updates after every step. Returns (return, length)."""
+        buffer; with ``learn``, gradient updates after every step. Returns (return,
+        length)."""
         obs = run.reset_env()
         total, length, done = 0.0, 0, False
         while not done:
@@ -209,17 +222,20 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
 
     if not run.resumed:
         run.evaluate(act)
-        run.random_warmup(buffer, cfg.start_steps)  # uniformly random actions into the buffer, counted
+        # uniformly random actions into the buffer, counted
+        run.random_warmup(buffer, cfg.start_steps)
 
     while run.step < run.steps:
-        cem_actors = cem.ask()  # 1. N/2 actors (elitism: the last one is the previous best)
+        # 1. N/2 actors (elitism: the last one is the previous best)
+        cem_actors = cem.ask()
         sampled, trained = [], []
         try:
             for theta in cem_actors:  # 2. one episode each: f^CEM
                 agent.load_actor(theta)
                 fitness, length = episode(learn=False)
                 sampled.append({"origin": "cem", "fitness": fitness, "env_steps": length})
-            for i, theta in enumerate(cem_actors):  # 3. train each until it beats its own fitness
+            # 3. train each until it beats its own fitness
+            for i, theta in enumerate(cem_actors):
                 agent.load_actor(theta)
                 start, rounds, updates_before = run.step, 0, agent.num_updates
                 while True:
@@ -236,7 +252,8 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
                     "rounds": rounds, "theta": get_flat_params(agent.actor),
                 })
         except BudgetSpent:
-            pass  # the generation stops here: refit on the individuals that have a fitness
+            # the generation stops here: refit on the individuals that have a fitness
+            pass
         # 4. merge both halves, refit CEM on the N/2 best
         individuals = sampled + trained
         solutions = np.array([*cem_actors[: len(sampled)], *[t.pop("theta") for t in trained]])
