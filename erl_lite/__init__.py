@@ -26,7 +26,14 @@ from .buffer import Batch, ReplayBuffer
 from .cem import SepCEM
 from .envs import TASKS, MuJoCoWarning, Task, make_env
 from .hyperparameters import hyperparameters
-from .nets import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
+from .nets import (
+    DeterministicActor,
+    GaussianActor,
+    TwinQ,
+    get_flat_params,
+    polyak_update,
+    set_flat_params,
+)
 from .plots import curves_over_seeds, plot_learning_curves
 from .rollout import evaluate, run_episode
 from .rundir import CheckpointError, RunLockedError, RunWriteError
@@ -41,17 +48,23 @@ SCALES = ("smoke", "book", "paper")
 
 
 def scale() -> str:
-    """The experiment scale of the chapters: ``ERL_LITE_SCALE`` = smoke | book (default)
-    | paper."""
+    """The chapters' experiment scale: ``ERL_LITE_SCALE`` = smoke | book (default) | paper."""
     value = os.environ.get("ERL_LITE_SCALE", "book").strip().lower() or "book"
     if value not in SCALES:
-        raise ValueError(f"ERL_LITE_SCALE must be one of {', '.join(SCALES)}; got {value!r}")
+        raise ValueError(
+            f"ERL_LITE_SCALE must be one of {', '.join(SCALES)}; got {value!r}"
+        )
     return value
 
 
 __all__ = [
-    "ALGORITHMS", "Batch", "CheckpointError", "RunWriteError", "Comparison", "Outcome", "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video", "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
-    "GaussianActor", "NonFiniteEnvError", "NonFiniteError", "NonFiniteLossError", "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run",
-    "SAC", "SACConfig", "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate", "get_flat_params",
-    "make_env", "MuJoCoWarning", "plot_learning_curves", "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params", "hyperparameters", "show_source", "source_text", "train", "valid_overrides",
+    "ALGORITHMS", "Batch", "CheckpointError", "RunWriteError", "Comparison", "Outcome",
+    "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video",
+    "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",
+    "GaussianActor", "NonFiniteEnvError", "NonFiniteError", "NonFiniteLossError",
+    "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run", "SAC", "SACConfig",
+    "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate",
+    "get_flat_params", "make_env", "MuJoCoWarning", "plot_learning_curves",
+    "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params",
+    "hyperparameters", "show_source", "source_text", "train", "valid_overrides",
 ]

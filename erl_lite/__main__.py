@@ -3,8 +3,8 @@
     python -m erl_lite run ALGO ENV --steps N --seed S --out DIR [--flags]
     python -m erl_lite run ALGO[,ALGO...] ENV[,ENV...] --steps N --seeds 0-9 --out DIR \
         [--jobs K] [--backend local|ray]
-    python -m erl_lite compare DIR [DIR...] [--budget N] [--reference ALGO] [--markdown] \
-        [--figure FILE]
+    python -m erl_lite compare DIR [DIR...] [--budget N] [--reference ALGO] \
+        [--markdown] [--figure FILE]
     python -m erl_lite video RUN_DIR --out hopper.mp4
 
 Every hyperparameter of ``erl.train`` is a flag: ``batch_size`` is ``--batch-size``,
@@ -39,58 +39,160 @@ def hyperparameter_flags() -> dict[str, typing.Any]:
 
 def add_flag(group: argparse._ArgumentGroup, name: str, annotation: typing.Any) -> None:
     args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    base = args[0] if typing.get_origin(annotation) is not tuple and args else annotation
+    base = (
+        args[0] if typing.get_origin(annotation) is not tuple and args else annotation
+    )
     flag = "--" + name.replace("_", "-")
     if typing.get_origin(base) is tuple:
-        group.add_argument(flag, dest=name, type=int, nargs="+", default=None, metavar="N")
+        group.add_argument(
+            flag, dest=name, type=int, nargs="+", default=None, metavar="N"
+        )
     elif base is bool:
-        group.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction, default=None)
+        group.add_argument(
+            flag, dest=name, action=argparse.BooleanOptionalAction, default=None
+        )
     else:
-        group.add_argument(flag, dest=name, type=base, default=None, metavar=base.__name__.upper())
+        group.add_argument(
+            flag, dest=name, type=base, default=None, metavar=base.__name__.upper()
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m erl_lite", description="Train and evaluate the book's agents.")
+    parser = argparse.ArgumentParser(
+        prog="python -m erl_lite", description="Train and evaluate the book's agents."
+    )
     commands = parser.add_subparsers(dest="command", required=True)
-    run = commands.add_parser("run", help="train algorithms on envs over seeds, writing run directories")
-    run.add_argument("algo", help=f"one of: {', '.join(ALGORITHMS)}; several separated by commas make a sweep")
-    run.add_argument("env", help="a Gymnasium id, e.g. Pendulum-v1 or Hopper-v5; several separated by commas make a sweep")
-    run.add_argument("--steps", type=int, required=True, help="environment-step budget (the warm-up counts)")
+    run = commands.add_parser(
+        "run", help="train algorithms on envs over seeds, writing run directories"
+    )
+    run.add_argument(
+        "algo",
+        help=f"one of: {', '.join(ALGORITHMS)}; several separated by commas make a "
+        "sweep",
+    )
+    run.add_argument(
+        "env",
+        help="a Gymnasium id, e.g. Pendulum-v1 or Hopper-v5; several separated by "
+        "commas make a sweep",
+    )
+    run.add_argument(
+        "--steps",
+        type=int,
+        required=True,
+        help="environment-step budget (the warm-up counts)",
+    )
     seeds = run.add_mutually_exclusive_group()
-    seeds.add_argument("--seed", type=int, default=None, help="one run's seed (default 0)")
-    seeds.add_argument("--seeds", nargs="+", default=None, help="a sweep's seeds: 0-9, 0,3,5, 0-2,7 or 0 1 2")
-    run.add_argument("--out", default=None, help="run directory (default runs/ALGO-ENV-seedS); for a sweep, the directory of its runs (default runs)")
-    run.add_argument("--jobs", type=int, default=1, help="sweep: runs at a time on this machine (one torch thread each)")
-    run.add_argument("--backend", choices=BACKENDS, default="local", help="sweep: local processes or Ray tasks")
-    run.add_argument("--address", default=None, help="sweep with --backend ray: the cluster (e.g. auto); default: a local Ray")
-    run.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events into each run directory")
+    seeds.add_argument(
+        "--seed", type=int, default=None, help="one run's seed (default 0)"
+    )
+    seeds.add_argument(
+        "--seeds",
+        nargs="+",
+        default=None,
+        help="a sweep's seeds: 0-9, 0,3,5, 0-2,7 or 0 1 2",
+    )
+    run.add_argument(
+        "--out",
+        default=None,
+        help="run directory (default runs/ALGO-ENV-seedS); for a sweep, the "
+        "directory of its runs (default runs)",
+    )
+    run.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="sweep: runs at a time on this machine (one torch thread each)",
+    )
+    run.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="sweep: local processes or Ray tasks",
+    )
+    run.add_argument(
+        "--address",
+        default=None,
+        help="sweep with --backend ray: the cluster (e.g. auto); default: a local Ray",
+    )
+    run.add_argument(
+        "--tensorboard",
+        action="store_true",
+        help="also write TensorBoard events into each run directory",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument("--label", default=None, help="the method's name in compare's tables and the run directories' names "
-                     "(one algorithm), e.g. td3-3updates for TD3 with --updates-per-step 3")
-    group = run.add_argument_group("hyperparameters (defaults, ranges and meanings: the book's appendix \"Algorithms and hyperparameters\", or erl.hyperparameters(ALGO))")
+    run.add_argument(
+        "--label",
+        default=None,
+        help="the method's name in compare's tables and the run directories' names "
+        "(one algorithm), e.g. td3-3updates for TD3 with --updates-per-step 3",
+    )
+    group = run.add_argument_group(
+        'hyperparameters (defaults, ranges and meanings: the book\'s appendix '
+        '"Algorithms and hyperparameters", or erl.hyperparameters(ALGO))'
+    )
     for name, annotation in hyperparameter_flags().items():
         add_flag(group, name, annotation)
-    compare = commands.add_parser("compare", help="final performance, t-tests and IQM of the runs under directories")
-    compare.add_argument("dirs", nargs="+", metavar="DIR", help="directories of run directories (a sweep's --out), or run directories")
-    compare.add_argument("--budget", type=int, default=None, help="compare at this many steps (default: the smallest budget of the runs)")
-    compare.add_argument("--reference", default=None, help="the method the others are tested against (default: the first in the table)")
-    compare.add_argument("--markdown", action="store_true", help="print Markdown tables instead of plain text")
-    compare.add_argument("--figure", default=None, help="also save the learning curves, one panel per task (e.g. curves.png)")
-    video = commands.add_parser("video", help="render an episode of a finished run's final policy to an mp4 or gif")
+    compare = commands.add_parser(
+        "compare",
+        help="final performance, t-tests and IQM of the runs under directories",
+    )
+    compare.add_argument(
+        "dirs",
+        nargs="+",
+        metavar="DIR",
+        help="directories of run directories (a sweep's --out), or run directories",
+    )
+    compare.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        help="compare at this many steps (default: the smallest budget of the runs)",
+    )
+    compare.add_argument(
+        "--reference",
+        default=None,
+        help="the method the others are tested against (default: the first in the "
+        "table)",
+    )
+    compare.add_argument(
+        "--markdown",
+        action="store_true",
+        help="print Markdown tables instead of plain text",
+    )
+    compare.add_argument(
+        "--figure",
+        default=None,
+        help="also save the learning curves, one panel per task (e.g. curves.png)",
+    )
+    video = commands.add_parser(
+        "video",
+        help="render an episode of a finished run's final policy to an mp4 or gif",
+    )
     video.add_argument("run_dir", help="a finished run directory")
     video.add_argument("--out", required=True, help="the video file (.mp4 or .gif)")
     video.add_argument("--seed", type=int, default=0, help="the episode's start state")
     video.add_argument("--max-steps", type=int, default=1000)
-    video.add_argument("--frame-every", type=int, default=2, help="keep every k-th frame")
+    video.add_argument(
+        "--frame-every", type=int, default=2, help="keep every k-th frame"
+    )
     video.add_argument("--fps", type=int, default=30)
     return parser
 
 
 def main_video(args: argparse.Namespace) -> int:
     run = load(args.run_dir)
-    frames, episode_return = render_episode(run.policy, run.config["env"], seed=args.seed, max_steps=args.max_steps, frame_every=args.frame_every)
+    frames, episode_return = render_episode(
+        run.policy,
+        run.config["env"],
+        seed=args.seed,
+        max_steps=args.max_steps,
+        frame_every=args.frame_every,
+    )
     save_video(frames, args.out, fps=args.fps)
-    print(f"{run.config['algo']} on {run.config['env']}: one episode, return {episode_return:.1f}, {len(frames)} frames -> {args.out}")
+    print(
+        f"{run.config['algo']} on {run.config['env']}: one episode, return "
+        f"{episode_return:.1f}, {len(frames)} frames -> {args.out}"
+    )
     return 0
 
 
@@ -104,8 +206,19 @@ def main_compare(args: argparse.Namespace) -> int:
 
 
 def main_sweep(args: argparse.Namespace, overrides: dict) -> int:
-    outcomes = sweep(args.algo, args.env, ",".join(args.seeds) if args.seeds is not None else str(args.seed or 0), args.steps, args.out or "runs",
-                     jobs=args.jobs, backend=args.backend, address=args.address, tensorboard=args.tensorboard, label=args.label, **overrides)
+    outcomes = sweep(
+        args.algo,
+        args.env,
+        ",".join(args.seeds) if args.seeds is not None else str(args.seed or 0),
+        args.steps,
+        args.out or "runs",
+        jobs=args.jobs,
+        backend=args.backend,
+        address=args.address,
+        tensorboard=args.tensorboard,
+        label=args.label,
+        **overrides,
+    )
     return 1 if any(o.status == "failed" for o in outcomes) else 0
 
 
@@ -116,13 +229,26 @@ def main(argv: list[str] | None = None) -> int:
             return main_compare(args)
         if args.command == "video":
             return main_video(args)
-        overrides = {name: getattr(args, name) for name in hyperparameter_flags() if getattr(args, name) is not None}
+        overrides = {
+            name: getattr(args, name)
+            for name in hyperparameter_flags()
+            if getattr(args, name) is not None
+        }
         if args.seeds is not None or "," in args.algo or "," in args.env:
             return main_sweep(args, overrides)
         args.seed = args.seed or 0
         out = args.out or f"runs/{args.label or args.algo}-{args.env}-seed{args.seed}"
-        run = train(args.algo, args.env, steps=args.steps, seed=args.seed, out=out, progress=not args.no_progress,
-                    tensorboard=args.tensorboard, label=args.label, **overrides)
+        run = train(
+            args.algo,
+            args.env,
+            steps=args.steps,
+            seed=args.seed,
+            out=out,
+            progress=not args.no_progress,
+            tensorboard=args.tensorboard,
+            label=args.label,
+            **overrides,
+        )
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -130,13 +256,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("interrupted: every run keeps its last checkpoint; run the same command again to resume", file=sys.stderr)
+        print(
+            "interrupted: every run keeps its last checkpoint; run the same command "
+            "again to resume",
+            file=sys.stderr,
+        )
         return 130
     print(f"{args.algo} on {args.env}, seed {args.seed}: run directory {run.out}")
     print(run.curve.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
     updates = run.curve["updates"].iloc[-1]
     if updates == updates:  # NaN for a run finished before updates were recorded
-        print(f"{int(updates):,} gradient updates in {int(run.curve['steps'].iloc[-1]):,} environment steps")
+        print(
+            f"{int(updates):,} gradient updates in "
+            f"{int(run.curve['steps'].iloc[-1]):,} environment steps"
+        )
     return 0
 
 

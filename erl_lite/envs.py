@@ -73,7 +73,9 @@ TASKS: dict[str, Task] = {
     for task in [
         # 15,000 steps is 1.5% of the paper's budget: a short warm-up and CEM-RL's
         # learning rate
-        Task("Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=500, learning_rate=1e-3),
+        Task(
+            "Pendulum-v1", None, 3, 1, 200, 15_000, start_steps=500, learning_rate=1e-3
+        ),
         Task("InvertedPendulum-v5", None, 4, 1, 1000, 30_000, start_steps=1_000),
         Task("InvertedDoublePendulum-v5", None, 9, 1, 1000, 50_000, start_steps=1_000),
         Task("Reacher-v5", None, 10, 2, 50, 50_000, start_steps=1_000),
@@ -100,7 +102,9 @@ def check_env_id(env_id: str) -> None:
         try:
             importlib.import_module(module)
         except ImportError as err:
-            raise ValueError(f"environment id {env_id!r}: cannot import module {module!r} ({err})") from None
+            raise ValueError(
+                f"environment id {env_id!r}: cannot import module {module!r} ({err})"
+            ) from None
         env_id = name
     if env_id in gym.envs.registry:
         return
@@ -108,8 +112,8 @@ def check_env_id(env_id: str) -> None:
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     raise ValueError(
         f"unknown environment id {env_id!r}.{hint} The book's tasks are: "
-        f"{', '.join(TASKS)}; any other registered Gymnasium id with a bounded Box action "
-        "space works too, or pass a callable that returns a Gymnasium env."
+        f"{', '.join(TASKS)}; any other registered Gymnasium id with a bounded Box "
+        "action space works too, or pass a callable that returns a Gymnasium env."
     )
 
 
@@ -158,29 +162,31 @@ def make_env(env: EnvSpec, seed: int | None = None, rescale: bool = True) -> gym
             )
     else:
         raise ValueError(
-            f"env must be a Gymnasium id (str) or a callable returning a gymnasium.Env, "
-            f"got {type(env).__name__}"
+            "env must be a Gymnasium id (str) or a callable returning a "
+            f"gymnasium.Env, got {type(env).__name__}"
         )
     space = base.action_space
     if not isinstance(space, gym.spaces.Box):
         base.close()
         raise ValueError(
-            f"{env_name(env)} has a {type(space).__name__} action space; this library handles "
-            "continuous control only: a gymnasium.spaces.Box with finite bounds"
+            f"{env_name(env)} has a {type(space).__name__} action space; this library "
+            "handles continuous control only: a gymnasium.spaces.Box with finite "
+            "bounds"
         )
     if not (np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))):
         base.close()
         raise ValueError(
             f"{env_name(env)} has an unbounded Box action space (low={space.low}, "
-            f"high={space.high}); actions are rescaled to [-1, 1], which needs finite bounds"
+            f"high={space.high}); actions are rescaled to [-1, 1], which needs finite "
+            "bounds"
         )
     if not isinstance(base.observation_space, gym.spaces.Box) or len(
         base.observation_space.shape
     ) != 1:
         base.close()
         raise ValueError(
-            f"{env_name(env)} has observation space {base.observation_space}; the networks "
-            "take flat vectors: a one-dimensional gymnasium.spaces.Box"
+            f"{env_name(env)} has observation space {base.observation_space}; the "
+            "networks take flat vectors: a one-dimensional gymnasium.spaces.Box"
         )
     if rescale:
         unit = np.ones(space.shape, dtype=space.dtype)

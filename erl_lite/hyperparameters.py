@@ -84,15 +84,31 @@ def hyperparameters(algo: str) -> pd.DataFrame:
         for field in dataclasses.fields(cls):
             if names is not None and field.name not in names:
                 continue
-            default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
-            kind = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", str(field.type))
-            valid = ranges.get(field.name) or ("True / False" if kind == "bool" else kind)
+            default = (
+                field.default
+                if field.default is not dataclasses.MISSING
+                else field.default_factory()
+            )
+            kind = (
+                field.type
+                if isinstance(field.type, str)
+                else getattr(field.type, "__name__", str(field.type))
+            )
+            valid = ranges.get(field.name) or (
+                "True / False" if kind == "bool" else kind
+            )
             if kind.startswith("tuple"):
                 valid = "positive integers"
             if field.name == "baseline":
                 valid = '"value", "mean", "none"'
-            rows.append({"name": field.name, "default": describe_default(default), "valid": valid,
-                         "meaning": meanings.get(field.name, "")})
+            rows.append(
+                {
+                    "name": field.name,
+                    "default": describe_default(default),
+                    "valid": valid,
+                    "meaning": meanings.get(field.name, ""),
+                }
+            )
     return pd.DataFrame(rows, columns=["name", "default", "valid", "meaning"])
 
 

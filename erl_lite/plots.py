@@ -18,17 +18,33 @@ def curves_over_seeds(curves: Sequence[pd.DataFrame]) -> pd.DataFrame:
     its last evaluation at or before the step (what "final performance at a budget"
     means), from the latest first evaluation to the earliest last one.
     """
-    frames = [c.drop_duplicates("steps", keep="last").set_index("steps")["return_mean"].sort_index() for c in curves]
+    frames = [
+        c.drop_duplicates("steps", keep="last")
+        .set_index("steps")["return_mean"]
+        .sort_index()
+        for c in curves
+    ]
     if all(f.index.equals(frames[0].index) for f in frames):
         table = pd.concat(frames, axis=1)
     else:
         start, end = max(f.index[0] for f in frames), min(f.index[-1] for f in frames)
         grid = sorted({s for f in frames for s in f.index if start <= s <= end})
-        table = pd.concat([f.reindex(f.index.union(grid)).ffill().loc[grid] for f in frames], axis=1)
-    return pd.DataFrame({"steps": table.index, "mean": table.mean(axis=1).to_numpy(), "std": table.std(axis=1, ddof=0).to_numpy(), "runs": table.shape[1]})
+        table = pd.concat(
+            [f.reindex(f.index.union(grid)).ffill().loc[grid] for f in frames], axis=1
+        )
+    return pd.DataFrame(
+        {
+            "steps": table.index,
+            "mean": table.mean(axis=1).to_numpy(),
+            "std": table.std(axis=1, ddof=0).to_numpy(),
+            "runs": table.shape[1],
+        }
+    )
 
 
-def plot_learning_curves(runs: Mapping[str, Sequence], ax: plt.Axes | None = None, title: str | None = None) -> plt.Axes:
+def plot_learning_curves(
+    runs: Mapping[str, Sequence], ax: plt.Axes | None = None, title: str | None = None
+) -> plt.Axes:
     """One line per method: the mean evaluation return over seeds, with a band of one
     SD.
 
@@ -41,9 +57,22 @@ def plot_learning_curves(runs: Mapping[str, Sequence], ax: plt.Axes | None = Non
         summary = curves_over_seeds(curves)
         # held values: draw steps, not slopes
         step_curves = len({tuple(c["steps"]) for c in curves}) > 1
-        line, = ax.plot(summary["steps"], summary["mean"], drawstyle="steps-post" if step_curves else "default", label=f"{label} ({summary['runs'].iloc[0]} seeds)" if len(curves) > 1 else label)
-        ax.fill_between(summary["steps"], summary["mean"] - summary["std"], summary["mean"] + summary["std"], color=line.get_color(), alpha=0.2,
-                        step="post" if step_curves else None)
+        (line,) = ax.plot(
+            summary["steps"],
+            summary["mean"],
+            drawstyle="steps-post" if step_curves else "default",
+            label=f"{label} ({summary['runs'].iloc[0]} seeds)"
+            if len(curves) > 1
+            else label,
+        )
+        ax.fill_between(
+            summary["steps"],
+            summary["mean"] - summary["std"],
+            summary["mean"] + summary["std"],
+            color=line.get_color(),
+            alpha=0.2,
+            step="post" if step_curves else None,
+        )
     ax.set_xlabel("environment steps")
     ax.set_ylabel("evaluation return")
     if title:

@@ -24,7 +24,14 @@ import torch
 CHECKPOINT_FORMAT = "erl_lite-checkpoint-v2"  # v2: the run's parts under "parts"
 OLD_CHECKPOINT_FORMATS = ("erl_lite-checkpoint-v1",)  # v1: the parts at the top level
 POLICY_FORMAT = "erl_lite-policy-v1"
-CURVE_COLUMNS = ["steps", "return_mean", "return_std", "length_mean", "updates", "wall_time"]
+CURVE_COLUMNS = [
+    "steps",
+    "return_mean",
+    "return_std",
+    "length_mean",
+    "updates",
+    "wall_time",
+]
 #: the columns of curve.csv before episode lengths and update counts were recorded
 LEGACY_CURVE_COLUMNS = ["steps", "return_mean", "return_std", "wall_time"]
 #: hyperparameters added later, with the value that reproduces what a run made before
@@ -59,8 +66,9 @@ def writing(path: Path):
         yield
     except OSError as err:
         raise RunWriteError(
-            f"cannot write {path}: {err.strerror or err}; what the run wrote before is intact: "
-            "fix the cause (free space, a writable --out) and run the same command again"
+            f"cannot write {path}: {err.strerror or err}; what the run wrote before is "
+            "intact: fix the cause (free space, a writable --out) and run the same "
+            "command again"
         ) from None
 
 
@@ -98,23 +106,29 @@ class RunDirectory:
         if self.path.exists() and not self.path.is_dir():
             raise ValueError(f"--out {self.path} exists and is not a directory")
         if not self.config_path.exists():
-            if self.path.exists() and any(p.name != "lock" for p in self.path.iterdir()):
+            if self.path.exists() and any(
+                p.name != "lock" for p in self.path.iterdir()
+            ):
                 raise ValueError(
-                    f"{self.path} is not empty and holds no config.json: it is not a run directory; "
-                    "choose another output directory"
+                    f"{self.path} is not empty and holds no config.json: it is not a "
+                    "run directory; choose another output directory"
                 )
             return
         try:
             saved = json.loads(self.config_path.read_text())
         except json.JSONDecodeError as err:
-            raise ValueError(f"{self.config_path} is not valid JSON ({err}); choose another output directory") from err
+            raise ValueError(
+                f"{self.config_path} is not valid JSON ({err}); choose another output "
+                "directory"
+            ) from err
         wanted = to_json(config)
         saved = upgrade_config(saved, wanted)
         if saved != wanted:
             diff = config_diff(saved, wanted, "saved", "asked")
             raise ValueError(
-                f"{self.path} holds another run ({'; '.join(diff)}); a run directory is never "
-                "overwritten: choose another output directory, or delete this one"
+                f"{self.path} holds another run ({'; '.join(diff)}); a run directory "
+                "is never overwritten: choose another output directory, or delete "
+                "this one"
             )
 
     def lock(self) -> None:
@@ -129,7 +143,10 @@ class RunDirectory:
             handle.seek(0)
             owner = handle.read().strip() or "unknown"
             handle.close()
-            raise RunLockedError(f"{self.path} is being trained by another process (pid {owner}); wait for it, or stop it first") from None
+            raise RunLockedError(
+                f"{self.path} is being trained by another process (pid {owner}); wait "
+                "for it, or stop it first"
+            ) from None
         handle.seek(0)
         handle.truncate()
         handle.write(str(os.getpid()))
@@ -164,27 +181,36 @@ class RunDirectory:
         try:
             curve = read_curve_file(self.curve_path)
             if curve.empty or curve["steps"].max() != config["steps"]:
-                last = "no evaluation" if curve.empty else f"step {int(curve['steps'].max()):,}"
+                last = (
+                    "no evaluation"
+                    if curve.empty
+                    else f"step {int(curve['steps'].max()):,}"
+                )
                 problem = f"ends at {last}, not at the budget {config['steps']:,}"
         except (OSError, ValueError) as err:
             problem = f"cannot be read ({type(err).__name__}: {err})"
         if problem is None:
             return
         if self.has_checkpoint():
-            state = load_trusted(self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS)
+            state = load_trusted(
+                self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS
+            )
             if state.get("step") == config["steps"]:
                 self.truncate_curve(recorded_rows(state["recorder"]["curve_rows"]))
                 return
         raise CheckpointError(
-            f"{self.curve_path} of this finished run {problem}; it was damaged after the run. "
-            "Restore it (e.g. from version control), or delete the directory to run it again"
+            f"{self.curve_path} of this finished run {problem}; it was damaged after "
+            "the run. Restore it (e.g. from version control), or delete the directory "
+            "to run it again"
         )
 
     def create(self, config: dict) -> None:
         with writing(self.path):
             self.path.mkdir(parents=True, exist_ok=True)
         if not self.config_path.exists():
-            atomic_write_text(self.config_path, json.dumps(to_json(config), indent=2) + "\n")
+            atomic_write_text(
+                self.config_path, json.dumps(to_json(config), indent=2) + "\n"
+            )
         if not self.curve_path.exists():
             atomic_write_text(self.curve_path, ",".join(CURVE_COLUMNS) + "\n")
 
@@ -206,7 +232,9 @@ class RunDirectory:
     def truncate_curve(self, rows: list[dict]) -> None:
         """Rewrite the curve as the checkpoint knows it (drop rows written after the
         checkpoint)."""
-        lines = [",".join(CURVE_COLUMNS)] + [",".join(repr(r[c]) for c in CURVE_COLUMNS) for r in rows]
+        lines = [",".join(CURVE_COLUMNS)] + [
+            ",".join(repr(r[c]) for c in CURVE_COLUMNS) for r in rows
+        ]
         atomic_write_text(self.curve_path, "\n".join(lines) + "\n")
 
     def read_curve(self) -> pd.DataFrame:
@@ -223,27 +251,48 @@ class RunDirectory:
         """The checkpoint, checked against the run: its algorithm, its keys, its
         configuration (everything but the budget must equal config.json's) and its step
         (within the budget)."""
-        state = load_trusted(self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS)
+        state = load_trusted(
+            self.checkpoint_path, CHECKPOINT_FORMAT, accepted=OLD_CHECKPOINT_FORMATS
+        )
         if state["format"] == "erl_lite-checkpoint-v1":
-            state["parts"] = {name: state.pop(name) for name in ("agent", "buffer", "log") if name in state}
-        missing = [key for key in ("algo", "config", "recorder", "step", "rng", "parts") if key not in state]
+            state["parts"] = {
+                name: state.pop(name)
+                for name in ("agent", "buffer", "log")
+                if name in state
+            }
+        missing = [
+            key
+            for key in ("algo", "config", "recorder", "step", "rng", "parts")
+            if key not in state
+        ]
         if missing:
-            raise CheckpointError(f"{self.checkpoint_path} lacks {', '.join(missing)}: it is incomplete; "
-                                  "move it away to start the run afresh")
+            raise CheckpointError(
+                f"{self.checkpoint_path} lacks {', '.join(missing)}: it is incomplete; "
+                "move it away to start the run afresh"
+            )
         if state.get("algo") != algo:
             raise CheckpointError(
-                f"{self.checkpoint_path} is a checkpoint of {state.get('algo')!r}, not of {algo!r}"
+                f"{self.checkpoint_path} is a checkpoint of {state.get('algo')!r}, not "
+                f"of {algo!r}"
             )
         if config is not None:
             wanted = {k: v for k, v in to_json(config).items() if k != "steps"}
-            saved = upgrade_config({k: v for k, v in to_json(state["config"]).items() if k != "steps"}, wanted)
+            saved = upgrade_config(
+                {k: v for k, v in to_json(state["config"]).items() if k != "steps"},
+                wanted,
+            )
             if saved != wanted:
                 diff = config_diff(saved, wanted, "checkpoint", "config.json")
-                raise CheckpointError(f"{self.checkpoint_path} belongs to another configuration ({'; '.join(diff)}); "
-                                      "move it away to start the run afresh")
+                raise CheckpointError(
+                    f"{self.checkpoint_path} belongs to another configuration "
+                    f"({'; '.join(diff)}); move it away to start the run afresh"
+                )
             if not 0 < state["step"] <= config["steps"]:
-                raise CheckpointError(f"{self.checkpoint_path} is at step {state['step']:,}, beyond the budget of "
-                                      f"{config['steps']:,}; move it away to start the run afresh")
+                raise CheckpointError(
+                    f"{self.checkpoint_path} is at step {state['step']:,}, beyond the "
+                    f"budget of {config['steps']:,}; move it away to start the run "
+                    "afresh"
+                )
         return state
 
     def save_policy(self, state: dict) -> None:
@@ -269,11 +318,17 @@ def upgrade_config(saved: dict, fields: Iterable[str]) -> dict:
             key = new
         if key in fields or key not in LEGACY_REMOVED:
             upgraded[key] = value
-    missing = {k: v for k, v in LEGACY_CONFIG_VALUES.items() if k in fields and k not in upgraded}
+    missing = {
+        k: v
+        for k, v in LEGACY_CONFIG_VALUES.items()
+        if k in fields and k not in upgraded
+    }
     return {**upgraded, **missing}
 
 
-def config_diff(saved: dict, wanted: dict, saved_name: str, wanted_name: str) -> list[str]:
+def config_diff(
+    saved: dict, wanted: dict, saved_name: str, wanted_name: str
+) -> list[str]:
     """``key: <saved_name> value, <wanted_name> value`` for each key where the two
     differ."""
     return [f"{k}: {saved_name} {saved.get(k)!r}, {wanted_name} {wanted.get(k)!r}"
@@ -285,36 +340,55 @@ def read_curve_file(path: Path) -> pd.DataFrame:
     try:
         curve = pd.read_csv(path)
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path} is not a learning curve ({type(err).__name__}: {str(err).splitlines()[0][:200]})") from None
+        raise ValueError(
+            f"{path} is not a learning curve ({type(err).__name__}: "
+            f"{str(err).splitlines()[0][:200]})"
+        ) from None
     missing = [c for c in LEGACY_CURVE_COLUMNS if c not in curve.columns]
     if missing:
-        raise ValueError(f"{path} is not a learning curve: it lacks the column(s) {', '.join(missing)} "
-                         f"(found {', '.join(map(str, curve.columns)) or 'none'})")
+        raise ValueError(
+            f"{path} is not a learning curve: it lacks the column(s) "
+            f"{', '.join(missing)} (found "
+            f"{', '.join(map(str, curve.columns)) or 'none'})"
+        )
     if not all(pd.api.types.is_numeric_dtype(curve[c]) for c in LEGACY_CURVE_COLUMNS):
-        raise ValueError(f"{path} is not a learning curve: its columns {', '.join(LEGACY_CURVE_COLUMNS)} are not all numbers")
+        raise ValueError(
+            f"{path} is not a learning curve: its columns "
+            f"{', '.join(LEGACY_CURVE_COLUMNS)} are not all numbers"
+        )
     return curve.reindex(columns=CURVE_COLUMNS)
 
 
-def load_trusted(path: Path, expected_format: str, accepted: tuple[str, ...] = ()) -> dict:
+def load_trusted(
+    path: Path, expected_format: str, accepted: tuple[str, ...] = ()
+) -> dict:
     """torch.load with ``weights_only=True``, with a clear error for a corrupt or
     foreign file."""
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as err:  # torch raises several types for a damaged file
         raise CheckpointError(
-            f"{path} cannot be read as an erl_lite file ({type(err).__name__}: {str(err)[:200]}); "
-            "it is corrupt or was not written by erl_lite. Move it away to start the run afresh."
+            f"{path} cannot be read as an erl_lite file ({type(err).__name__}: "
+            f"{str(err)[:200]}); it is corrupt or was not written by erl_lite. Move it "
+            "away to start the run afresh."
         ) from err
     # sealed: check, then open
     if isinstance(state, dict) and "payload" in state and "sha256" in state:
         payload = state["payload"].numpy().tobytes()
         if hashlib.sha256(payload).hexdigest() != state["sha256"]:
-            raise CheckpointError(f"{path} is corrupt (its checksum does not match its bytes); "
-                                  "move it away to start the run afresh")
+            raise CheckpointError(
+                f"{path} is corrupt (its checksum does not match its bytes); "
+                "move it away to start the run afresh"
+            )
         state = torch.load(io.BytesIO(payload), weights_only=True, map_location="cpu")
-    if not isinstance(state, dict) or state.get("format") not in (expected_format, *accepted):
+    if not isinstance(state, dict) or state.get("format") not in (
+        expected_format,
+        *accepted,
+    ):
         found = state.get("format") if isinstance(state, dict) else type(state).__name__
-        raise CheckpointError(f"{path} is not an {expected_format} file (found format {found!r})")
+        raise CheckpointError(
+            f"{path} is not an {expected_format} file (found format {found!r})"
+        )
     return state
 
 
@@ -349,5 +423,12 @@ def atomic_write(path: Path, write) -> None:
 def recorded_rows(curve_rows: list) -> list[dict]:
     """A checkpoint's curve rows as dicts of CURVE_COLUMNS (older checkpoints had four
     columns)."""
-    columns = {len(CURVE_COLUMNS): CURVE_COLUMNS, len(LEGACY_CURVE_COLUMNS): LEGACY_CURVE_COLUMNS}
-    return [{c: float("nan") for c in CURVE_COLUMNS} | dict(zip(columns[len(r)], r, strict=True)) for r in curve_rows]
+    columns = {
+        len(CURVE_COLUMNS): CURVE_COLUMNS,
+        len(LEGACY_CURVE_COLUMNS): LEGACY_CURVE_COLUMNS,
+    }
+    return [
+        {c: float("nan") for c in CURVE_COLUMNS}
+        | dict(zip(columns[len(r)], r, strict=True))
+        for r in curve_rows
+    ]

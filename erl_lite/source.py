@@ -10,14 +10,19 @@ def source_text(*objects) -> str:
     """The source code of ``objects`` (functions, methods, classes, properties), one
     after another."""
     if not objects:
-        raise ValueError("show_source needs at least one function, method, class or property")
+        raise ValueError(
+            "show_source needs at least one function, method, class or property"
+        )
     parts = []
     for obj in objects:
         target = obj.fget if isinstance(obj, property) else obj
         try:
             parts.append(textwrap.dedent(inspect.getsource(target)).rstrip())
         except (TypeError, OSError):
-            raise ValueError(f"show_source: no Python source for {obj!r} (a function, method, class or property of erl_lite?)") from None
+            raise ValueError(
+                f"show_source: no Python source for {obj!r} (a function, method, class "
+                "or property of erl_lite?)"
+            ) from None
     return "\n\n".join(parts)
 
 

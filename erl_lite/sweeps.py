@@ -101,7 +101,10 @@ def parse_seeds(text: str) -> list[int]:
             else:
                 values = [int(part)]
         except ValueError:
-            raise ValueError(f"seeds must look like 0-9, 0,3,5 or 0-2,7 (non-negative integers); got {text!r}") from None
+            raise ValueError(
+                "seeds must look like 0-9, 0,3,5 or 0-2,7 (non-negative integers); "
+                f"got {text!r}"
+            ) from None
         seeds += [s for s in values if s not in seeds]
     if any(s < 0 for s in seeds):
         raise ValueError(f"seeds must be non-negative; got {text!r}")
@@ -112,8 +115,16 @@ def run_name(algo: str, env: str, seed: int) -> str:
     return f"{algo}-{env.replace(':', '.').replace('/', '.')}-seed{seed}"
 
 
-def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps: int, out: str | os.PathLike, overrides: dict | None = None,
-         tensorboard: bool = False, label: str | None = None) -> list[RunSpec]:
+def plan(
+    algos: Sequence[str],
+    envs: Sequence[str],
+    seeds: Iterable[int],
+    steps: int,
+    out: str | os.PathLike,
+    overrides: dict | None = None,
+    tensorboard: bool = False,
+    label: str | None = None,
+) -> list[RunSpec]:
     """Every run of the sweep, checked before anything starts.
 
     An override goes to every algorithm that has that hyperparameter (``alpha`` to SAC
@@ -127,16 +138,29 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
         raise ValueError("a sweep needs at least one algorithm, one env and one seed")
     for algo in algos:
         if algo not in ALGORITHMS:
-            raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
+            raise ValueError(
+                f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}"
+            )
     for env in envs:
         if not isinstance(env, str):
-            raise ValueError(f"a sweep names its envs by Gymnasium id (workers build them), got {env!r}")
+            raise ValueError(
+                "a sweep names its envs by Gymnasium id (workers build them), got "
+                f"{env!r}"
+            )
         check_env_id(env)
     if label is not None and len(algos) != 1:
-        raise ValueError(f"a label names one method: give one algorithm with it, not {len(algos)} ({', '.join(algos)})")
-    unused = sorted(k for k in overrides if not any(k in valid_overrides(a) for a in algos))
+        raise ValueError(
+            f"a label names one method: give one algorithm with it, not {len(algos)} "
+            f"({', '.join(algos)})"
+        )
+    unused = sorted(
+        k for k in overrides if not any(k in valid_overrides(a) for a in algos)
+    )
     if unused:
-        raise ValueError(f"no algorithm of the sweep ({', '.join(algos)}) has the hyperparameter(s) {', '.join(unused)}")
+        raise ValueError(
+            f"no algorithm of the sweep ({', '.join(algos)}) has the hyperparameter(s) "
+            f"{', '.join(unused)}"
+        )
     root = Path(out).resolve()
     specs = []
     for env in envs:
@@ -145,16 +169,36 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
             for seed in seeds:
                 # a bad value fails here, not in a worker
                 _, _, config = build_configs(algo, env, steps, seed, own, label)
-                spec = RunSpec(algo, env, int(seed), int(steps), str(root / run_name(label or algo, env, seed)), own, tensorboard, label)
+                spec = RunSpec(
+                    algo,
+                    env,
+                    int(seed),
+                    int(steps),
+                    str(root / run_name(label or algo, env, seed)),
+                    own,
+                    tensorboard,
+                    label,
+                )
                 # a directory holding another run is refused, even a finished one
                 RunDirectory(spec.out).check_config(config)
                 specs.append(spec)
     return specs
 
 
-def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable[int] | str, steps: int, out: str | os.PathLike,
-          jobs: int = 1, backend: str = "local", address: str | None = None, tensorboard: bool = False,
-          verbose: bool = True, label: str | None = None, **overrides: Any) -> list[Outcome]:
+def sweep(
+    algos: Sequence[str] | str,
+    envs: Sequence[str] | str,
+    seeds: Iterable[int] | str,
+    steps: int,
+    out: str | os.PathLike,
+    jobs: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    tensorboard: bool = False,
+    verbose: bool = True,
+    label: str | None = None,
+    **overrides: Any,
+) -> list[Outcome]:
     """Run every (algorithm, env, seed) and return what became of each run.
 
     Parameters
@@ -194,7 +238,9 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     envs = envs.split(",") if isinstance(envs, str) else list(envs)
     seeds = parse_seeds(seeds) if isinstance(seeds, str) else list(seeds)
     if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+        raise ValueError(
+            f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}"
+        )
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     specs = plan(algos, envs, seeds, steps, out, overrides, tensorboard, label)
@@ -208,8 +254,12 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
             todo.append(spec)
     report = (lambda o: print(o, flush=True)) if verbose else (lambda o: None)
     if verbose:
-        print(f"sweep of {len(specs)} runs in {Path(out).resolve()}: {len(specs) - len(todo)} already finished, "
-              f"{len(todo)} to run ({backend}, {jobs if backend == 'local' else 'cluster'} at a time)", flush=True)
+        print(
+            f"sweep of {len(specs)} runs in {Path(out).resolve()}: "
+            f"{len(specs) - len(todo)} already finished, {len(todo)} to run "
+            f"({backend}, {jobs if backend == 'local' else 'cluster'} at a time)",
+            flush=True,
+        )
     if todo:
         run = run_local if backend == "local" else run_ray
         for outcome in run(todo, jobs, address, report):
@@ -217,8 +267,17 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     ordered = [outcomes[s.out] for s in specs]
     if verbose:
         failed = [o for o in ordered if o.status == "failed"]
-        print(f"{len(ordered) - len(failed)} of {len(ordered)} runs finished" + (f"; failed: {', '.join(o.spec.name for o in failed)} "
-              f"(logs in {Path(out).resolve() / 'logs'}; re-run the same command to retry them)" if failed else ""), flush=True)
+        print(
+            f"{len(ordered) - len(failed)} of {len(ordered)} runs finished"
+            + (
+                f"; failed: {', '.join(o.spec.name for o in failed)} (logs in "
+                f"{Path(out).resolve() / 'logs'}; re-run the same command to retry "
+                "them)"
+                if failed
+                else ""
+            ),
+            flush=True,
+        )
     return ordered
 
 
@@ -236,11 +295,25 @@ def execute(spec: RunSpec) -> Outcome:
     torch.set_num_threads(1)
     started = time.perf_counter()
     try:
-        train(spec.algo, spec.env, steps=spec.steps, seed=spec.seed, out=spec.out, progress=False, tensorboard=spec.tensorboard,
-              label=spec.label, **spec.overrides)
+        train(
+            spec.algo,
+            spec.env,
+            steps=spec.steps,
+            seed=spec.seed,
+            out=spec.out,
+            progress=False,
+            tensorboard=spec.tensorboard,
+            label=spec.label,
+            **spec.overrides,
+        )
     # reported, never raised: one failed run does not stop a sweep
     except Exception as err:
-        return Outcome(spec, "failed", f"{''.join(traceback.format_exception(err))}\n{type(err).__name__}: {err}", time.perf_counter() - started)
+        return Outcome(
+            spec,
+            "failed",
+            f"{''.join(traceback.format_exception(err))}\n{type(err).__name__}: {err}",
+            time.perf_counter() - started,
+        )
     return Outcome(spec, "finished", None, time.perf_counter() - started)
 
 
@@ -261,7 +334,9 @@ def local_worker(spec: RunSpec, log_path: str, results) -> None:
     results.put(outcome)
 
 
-def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> list[Outcome]:
+def run_local(
+    specs: list[RunSpec], jobs: int, address: str | None, report
+) -> list[Outcome]:
     """At most ``jobs`` fresh processes at a time; a worker that dies without a word is
     a failed run."""
     # a fresh interpreter: no inherited threads or torch state
@@ -278,7 +353,11 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
                 spec = waiting.pop(0)
                 log_path = Path(spec.out).parent / "logs" / f"{spec.name}.log"
                 log_path.parent.mkdir(parents=True, exist_ok=True)
-                process = context.Process(target=local_worker, args=(spec, str(log_path), results), daemon=True)
+                process = context.Process(
+                    target=local_worker,
+                    args=(spec, str(log_path), results),
+                    daemon=True,
+                )
                 process.start()
                 running[spec.out] = (spec, process)
             outcome = None
@@ -301,8 +380,17 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
                     if key in running:
                         running.pop(key)
                         code = process.exitcode
-                        why = f"killed by signal {-code}" if code and code < 0 else f"exit code {code}, no report"
-                        failed = Outcome(spec, "failed", f"the worker died ({why}); re-run the sweep to resume this run from its checkpoint")
+                        why = (
+                            f"killed by signal {-code}"
+                            if code and code < 0
+                            else f"exit code {code}, no report"
+                        )
+                        failed = Outcome(
+                            spec,
+                            "failed",
+                            f"the worker died ({why}); re-run the sweep to resume this "
+                            "run from its checkpoint",
+                        )
                         done.append(failed)
                         report(failed)
     finally:
@@ -316,17 +404,25 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
     return done
 
 
-def run_ray(specs: list[RunSpec], jobs: int, address: str | None, report) -> list[Outcome]:
+def run_ray(
+    specs: list[RunSpec], jobs: int, address: str | None, report
+) -> list[Outcome]:
     """One Ray task per run (one CPU, one torch thread each); results are reported as
     they come."""
     try:
         import ray
     except ImportError:
-        raise ValueError('the ray backend needs Ray: pip install "ray[default]==2.60.0"') from None
+        raise ValueError(
+            'the ray backend needs Ray: pip install "ray[default]==2.60.0"'
+        ) from None
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+        ray.init(
+            address=address,
+            include_dashboard=False,
+            log_to_driver=False,
+            runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}},
+        )
     try:
         task = ray.remote(num_cpus=1, max_retries=3)(execute)
         pending = {task.remote(spec): spec for spec in specs}

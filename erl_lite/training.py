@@ -72,7 +72,9 @@ ALGORITHMS: dict[str, Algorithm] = {
     "td3": Algorithm(TD3, TD3Config, off_policy_loop),
     "sac": Algorithm(SAC, SACConfig, off_policy_loop),
     "cem": Algorithm(CEMRL, CEMConfig, cem_rl_loop, per_generation=True),
-    "cem-td3": Algorithm(CEMRL, CEMTD3Config, cem_rl_loop, per_generation=True, inner=TD3),
+    "cem-td3": Algorithm(
+        CEMRL, CEMTD3Config, cem_rl_loop, per_generation=True, inner=TD3
+    ),
     "etd3": Algorithm(ERL, ETD3Config, erl_loop, per_generation=True, inner=TD3),
     "cem-sac": Algorithm(ERL, CEMSACConfig, erl_loop, per_generation=True, inner=SAC),
 }
@@ -85,12 +87,16 @@ class Policy:
     ``normalized(obs)`` gives the action in [-1, 1], as the agent sees it.
     """
 
-    def __init__(self, act: Callable[[np.ndarray], np.ndarray], action_space: gym.spaces.Box):
+    def __init__(
+        self, act: Callable[[np.ndarray], np.ndarray], action_space: gym.spaces.Box
+    ):
         self.normalized = act
         self.action_space = action_space
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return to_env_action(self.normalized(obs), self.action_space).astype(self.action_space.dtype)
+        return to_env_action(self.normalized(obs), self.action_space).astype(
+            self.action_space.dtype
+        )
 
 
 @dataclass
@@ -161,7 +167,10 @@ def coerce(name: str, value: Any, annotation: Any) -> Any:
             if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
                 raise TypeError
             items = tuple(value)
-            if not items or any(isinstance(v, bool) or not float(v).is_integer() or v <= 0 for v in items):
+            if not items or any(
+                isinstance(v, bool) or not float(v).is_integer() or v <= 0
+                for v in items
+            ):
                 raise TypeError
             return tuple(int(v) for v in items)
         if annotation is bool:
@@ -184,11 +193,22 @@ def coerce(name: str, value: Any, annotation: Any) -> Any:
         pass
     else:
         return value
-    kind = "a sequence of positive integers" if origin is tuple else getattr(annotation, "__name__", str(annotation))
+    kind = (
+        "a sequence of positive integers"
+        if origin is tuple
+        else getattr(annotation, "__name__", str(annotation))
+    )
     raise ValueError(f"{name} must be {kind}, got {value!r}")
 
 
-def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dict, label: str | None = None) -> tuple[Any, EvalConfig, dict]:
+def build_configs(
+    algo: str,
+    env: EnvSpec,
+    steps: int,
+    seed: int,
+    overrides: dict,
+    label: str | None = None,
+) -> tuple[Any, EvalConfig, dict]:
     """Validate the arguments of ``train`` and resolve every hyperparameter.
 
     Returns the agent's config, the evaluation config and the JSON-ready record of both.
@@ -196,32 +216,61 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
     check_label(label)
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps <= 0:
-        raise ValueError(f"steps must be a positive integer (the environment-step budget), got {steps!r}")
+    if (
+        isinstance(steps, bool)
+        or not isinstance(steps, (int, np.integer))
+        or steps <= 0
+    ):
+        raise ValueError(
+            "steps must be a positive integer (the environment-step budget), got "
+            f"{steps!r}"
+        )
     if steps > MAX_STEPS:
-        raise ValueError(f"steps must be at most {MAX_STEPS:,} (the thesis' protocol is 1,000,000; a run of {steps:,} "
-                         f"steps would take years on one core), got {steps:,}")
+        raise ValueError(
+            f"steps must be at most {MAX_STEPS:,} (the thesis' protocol is 1,000,000; "
+            f"a run of {steps:,} steps would take years on one core), got {steps:,}"
+        )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     spec = ALGORITHMS[algo]
     agent_fields, evaluation_fields = config_fields(spec.config), eval_fields(algo)
     unknown = sorted(set(overrides) - set(agent_fields) - set(evaluation_fields))
     if unknown:
-        renamed = [f"{old} is now {LEGACY_RENAMED[old]}" for old in unknown if LEGACY_RENAMED.get(old) in agent_fields]
+        renamed = [
+            f"{old} is now {LEGACY_RENAMED[old]}"
+            for old in unknown
+            if LEGACY_RENAMED.get(old) in agent_fields
+        ]
         raise ValueError(
-            f"unknown hyperparameter{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
-            f"for {algo}{' (' + '; '.join(renamed) + ')' if renamed else ''}; valid: {', '.join(valid_overrides(algo))}"
+            f"unknown hyperparameter{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(map(repr, unknown))} for "
+            f"{algo}{' (' + '; '.join(renamed) + ')' if renamed else ''}; valid: "
+            f"{', '.join(valid_overrides(algo))}"
         )
-    agent_kwargs = {k: coerce(k, v, agent_fields[k]) for k, v in overrides.items() if k in agent_fields}
-    eval_kwargs = {k: coerce(k, v, evaluation_fields[k]) for k, v in overrides.items() if k in evaluation_fields}
+    agent_kwargs = {
+        k: coerce(k, v, agent_fields[k])
+        for k, v in overrides.items()
+        if k in agent_fields
+    }
+    eval_kwargs = {
+        k: coerce(k, v, evaluation_fields[k])
+        for k, v in overrides.items()
+        if k in evaluation_fields
+    }
     # the small tasks of the book bring their own warm-up and learning rate
     # (erl_lite.TASKS)
     task = TASKS.get(env) if isinstance(env, str) else None
     if "start_steps" in agent_fields and agent_kwargs.get("start_steps") is None:
         agent_kwargs["start_steps"] = (
-            task.start_steps if task is not None and task.start_steps is not None else spec.config.paper_start_steps
+            task.start_steps
+            if task is not None and task.start_steps is not None
+            else spec.config.paper_start_steps
         )
-    if task is not None and task.learning_rate is not None and issubclass(spec.config, OffPolicyConfig):
+    if (
+        task is not None
+        and task.learning_rate is not None
+        and issubclass(spec.config, OffPolicyConfig)
+    ):
         for name in ("actor_lr", "critic_lr"):
             agent_kwargs.setdefault(name, task.learning_rate)
     try:
@@ -239,7 +288,11 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         "steps": int(steps),
         "seed": int(seed),
         **dataclasses.asdict(agent_config),
-        **{k: v for k, v in dataclasses.asdict(eval_config).items() if k in evaluation_fields},
+        **{
+            k: v
+            for k, v in dataclasses.asdict(eval_config).items()
+            if k in evaluation_fields
+        },
     }
     return agent_config, eval_config, to_json(record)
 
@@ -253,8 +306,13 @@ def check_label(label: str | None) -> None:
     '_', '-'."""
     if label is None:
         return
-    if not isinstance(label, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", label):
-        raise ValueError(f"label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got {label!r}")
+    if not isinstance(label, str) or not re.fullmatch(
+        r"[A-Za-z0-9][A-Za-z0-9._-]*", label
+    ):
+        raise ValueError(
+            "label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got "
+            f"{label!r}"
+        )
 
 
 # -- the public entry point
@@ -270,8 +328,17 @@ def make_agent(algo: str, agent_config, env: gym.Env, seed: int):
     return spec.agent(obs_dim, act_dim, agent_config, seed=seed, **inner)
 
 
-def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | None = None, progress: bool = True,
-          tensorboard: bool = False, label: str | None = None, **overrides) -> Run:
+def train(
+    algo: str,
+    env: EnvSpec,
+    steps: int,
+    seed: int = 0,
+    out: str | Path | None = None,
+    progress: bool = True,
+    tensorboard: bool = False,
+    label: str | None = None,
+    **overrides,
+) -> Run:
     """Train ``algo`` on ``env`` for a budget of ``steps`` environment steps.
 
     Parameters
@@ -322,9 +389,14 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     RunLockedError
         If another process is training into ``out``.
     """
-    agent_config, eval_config, config = build_configs(algo, env, steps, seed, overrides, label)
+    agent_config, eval_config, config = build_configs(
+        algo, env, steps, seed, overrides, label
+    )
     if tensorboard and out is None:
-        raise ValueError("tensorboard=True writes its events into the run directory: give out as well")
+        raise ValueError(
+            "tensorboard=True writes its events into the run directory: give out as "
+            "well"
+        )
     train_env = make_env(env)
     eval_env = make_env(env)
     run_dir = RunDirectory(out) if out is not None else None
@@ -348,17 +420,39 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
             recorder.load_state(resume["recorder"])
             recorder.progress(resume["step"])
         if tensorboard:
-            recorder.open_tensorboard(run_dir.path / "tensorboard", resume["step"] if resume is not None else 0)
+            recorder.open_tensorboard(
+                run_dir.path / "tensorboard",
+                resume["step"] if resume is not None else 0,
+            )
         try:
-            state = TrainingState(train_env, lambda: make_env(env), agent_config, recorder, steps, loop_rng, resume)
+            state = TrainingState(
+                train_env,
+                lambda: make_env(env),
+                agent_config,
+                recorder,
+                steps,
+                loop_rng,
+                resume,
+            )
             generations = ALGORITHMS[algo].loop(agent, state)
         finally:
             recorder.close()
         if run_dir is not None:
-            run_dir.save_policy({"algo": algo, "config": config, "actor": agent.actor.state_dict()})
+            run_dir.save_policy(
+                {"algo": algo, "config": config, "actor": agent.actor.state_dict()}
+            )
             run_dir.mark_done()
-        policy = Policy(lambda o: agent.act(o, explore=False), train_env.original_action_space)
-        return Run(recorder.curve(), policy, config, agent, run_dir.path if run_dir else None, generations)
+        policy = Policy(
+            lambda o: agent.act(o, explore=False), train_env.original_action_space
+        )
+        return Run(
+            recorder.curve(),
+            policy,
+            config,
+            agent,
+            run_dir.path if run_dir else None,
+            generations,
+        )
     finally:
         eval_env.close()
         train_env.close()  # the returned policy keeps only the action space
@@ -377,7 +471,10 @@ def load(path: str | Path) -> Run:
     if not run_dir.config_path.exists():
         raise ValueError(f"{run_dir.path} is not a run directory (no config.json)")
     if not (run_dir.is_done() and run_dir.policy_path.exists()):
-        raise ValueError(f"{run_dir.path} is not finished yet (no policy.pt and done): re-run its command to finish it")
+        raise ValueError(
+            f"{run_dir.path} is not finished yet (no policy.pt and done): re-run its "
+            "command to finish it"
+        )
     config = json.loads(run_dir.config_path.read_text())
     env = make_env(config["env"])
     try:
@@ -393,13 +490,27 @@ def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
     # removed
     fields = config_fields(ALGORITHMS[config["algo"]].config)
     config = upgrade_config(config, {*fields, "algo", "env", "steps", "seed", "label"})
-    agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed", "label")}, config.get("label"))
+    agent_config, _, _ = build_configs(
+        config["algo"],
+        config["env"],
+        config["steps"],
+        config["seed"],
+        {
+            k: v
+            for k, v in config.items()
+            if k not in ("algo", "env", "steps", "seed", "label")
+        },
+        config.get("label"),
+    )
     agent = make_agent(config["algo"], agent_config, env, config["seed"])
     try:
         agent.actor.load_state_dict(state["actor"])
     except (KeyError, RuntimeError) as err:
-        raise CheckpointError(f"{run_dir.policy_path} does not fit this run's actor ({str(err).splitlines()[0][:300]}); "
-                              "it belongs to another network size or another run") from None
+        raise CheckpointError(
+            f"{run_dir.policy_path} does not fit this run's actor "
+            f"({str(err).splitlines()[0][:300]}); it belongs to another network size "
+            "or another run"
+        ) from None
     policy = Policy(lambda o: agent.act(o, explore=False), env.original_action_space)
     generations_path = run_dir.path / "generations.csv"
     generations = pd.read_csv(generations_path) if generations_path.exists() else None

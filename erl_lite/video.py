@@ -22,8 +22,15 @@ import numpy as np
 from .envs import check_env_id
 
 
-def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed: int = 0, max_steps: int = 1000,
-                   width: int = 480, height: int = 360, frame_every: int = 1) -> tuple[list[np.ndarray], float]:
+def render_episode(
+    policy: Callable[[np.ndarray], np.ndarray],
+    env_id: str,
+    seed: int = 0,
+    max_steps: int = 1000,
+    width: int = 480,
+    height: int = 360,
+    frame_every: int = 1,
+) -> tuple[list[np.ndarray], float]:
     """Run one deterministic episode of ``policy`` and return its frames and its return.
 
     Parameters
@@ -50,7 +57,10 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
     """
     check_env_id(env_id)
     if frame_every < 1 or max_steps < 1:
-        raise ValueError(f"frame_every and max_steps must be positive, got {frame_every} and {max_steps}")
+        raise ValueError(
+            f"frame_every and max_steps must be positive, got {frame_every} and "
+            f"{max_steps}"
+        )
     try:
         # MuJoCo's renderer takes a size
         env = gym.make(env_id, render_mode="rgb_array", width=width, height=height)
@@ -75,7 +85,9 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
         env.close()
 
 
-def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30) -> Path:
+def save_video(
+    frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30
+) -> Path:
     """Write ``frames`` to ``path``: an mp4 (H.264, through imageio-ffmpeg) or, for
     ``.gif``, a gif."""
     path = Path(path)
@@ -88,7 +100,14 @@ def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30)
     if suffix == ".gif":
         imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
     else:
-        imageio.mimsave(path, frames, fps=fps, codec="libx264", macro_block_size=8, ffmpeg_log_level="error")
+        imageio.mimsave(
+            path,
+            frames,
+            fps=fps,
+            codec="libx264",
+            macro_block_size=8,
+            ffmpeg_log_level="error",
+        )
     return path
 
 

@@ -68,7 +68,9 @@ def install() -> None:
             except zmq.ZMQError:
                 pass
 
-    send.__doc__ = (original.__doc__ or "") + " (then re-arms the socket's poll: erl_lite.widgets.install)"
+    send.__doc__ = (
+        original.__doc__ or ""
+    ) + " (then re-arms the socket's poll: erl_lite.widgets.install)"
     AsyncZMQSocketChannel.send = send
 
 
@@ -90,11 +92,17 @@ def _configure_build(app, config) -> None:
     scale = current_scale()
     # an 'env' value: a new scale makes Sphinx read every page again
     config.erl_lite_scale = scale
-    base = Path(config.nb_execution_cache_path) if config.nb_execution_cache_path else Path(app.outdir).parent / ".jupyter_cache"
+    base = (
+        Path(config.nb_execution_cache_path)
+        if config.nb_execution_cache_path
+        else Path(app.outdir).parent / ".jupyter_cache"
+    )
     config.nb_execution_cache_path = str(base / scale)
     config.nb_execution_timeout = cell_timeout(scale)
     logging.getLogger(__name__).info(
-        f"erl_lite: scale {scale}, cell timeout {CELL_TIMEOUT[scale] or 'none'} s, cache {config.nb_execution_cache_path}")
+        f"erl_lite: scale {scale}, cell timeout {CELL_TIMEOUT[scale] or 'none'} s, "
+        f"cache {config.nb_execution_cache_path}"
+    )
 
 
 def setup(app) -> dict:
