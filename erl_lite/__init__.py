@@ -48,7 +48,7 @@ SCALES = ("smoke", "book", "paper")
 
 
 def scale() -> str:
-    """The chapters' experiment scale: ``ERL_LITE_SCALE`` = smoke | book (default) | paper."""
+    """The experiment scale: ``ERL_LITE_SCALE`` = smoke | book (default) | paper."""
     value = os.environ.get("ERL_LITE_SCALE", "book").strip().lower() or "book"
     if value not in SCALES:
         raise ValueError(

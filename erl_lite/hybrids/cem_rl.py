@@ -68,20 +68,24 @@ class CEMParams(Validated):
     shrink_by_elites: bool = False
 
     valid: ClassVar[dict[str, str]] = {
-        "pop_size": "[2, inf)", "sigma_init": "(0, inf)", "extra_var": "[0, inf)", "extra_var_limit": "[0, inf)",
-        "extra_var_decay": "(0, 1]",
+        "pop_size": "[2, inf)", "sigma_init": "(0, inf)", "extra_var": "[0, inf)",
+        "extra_var_limit": "[0, inf)", "extra_var_decay": "(0, 1]",
     }
 
     def check(self) -> None:
         if self.antithetic and self.pop_size % 2:
-            raise ValueError(f"antithetic sampling needs an even pop_size, got {self.pop_size}")
+            raise ValueError(
+                f"antithetic sampling needs an even pop_size, got {self.pop_size}")
 
 
-def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int, pop_size: int | None = None) -> SepCEM:
+def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int,
+             pop_size: int | None = None) -> SepCEM:
     return SepCEM(
-        mean, sigma_init=cfg.sigma_init, pop_size=pop_size or cfg.pop_size, n_elite=cfg.pop_size // 2,
-        extra_var=cfg.extra_var, extra_var_limit=cfg.extra_var_limit, extra_var_decay=cfg.extra_var_decay,
-        elitism=cfg.elitism, antithetic=cfg.antithetic, shrink_by_elites=cfg.shrink_by_elites, seed=seed,
+        mean, sigma_init=cfg.sigma_init, pop_size=pop_size or cfg.pop_size,
+        n_elite=cfg.pop_size // 2, extra_var=cfg.extra_var,
+        extra_var_limit=cfg.extra_var_limit, extra_var_decay=cfg.extra_var_decay,
+        elitism=cfg.elitism, antithetic=cfg.antithetic,
+        shrink_by_elites=cfg.shrink_by_elites, seed=seed,
     )
 
 
@@ -140,12 +144,13 @@ class CEMRL:
     runs.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config, seed: int | None = None,
-                 inner: type[GradientAgent] | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config,
+                 seed: int | None = None, inner: type[GradientAgent] | None = None):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
         # CEM-TD3's TD3
-        self.td3 = inner(obs_dim, act_dim, config, seed=agent_seed) if inner is not None else None
+        self.td3 = (inner(obs_dim, act_dim, config, seed=agent_seed)
+                    if inner is not None else None)
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         if self.td3 is not None:
             # mu_0 = the TD3 actor's initialisation
@@ -163,7 +168,8 @@ class CEMRL:
         set_flat_params(self.actor, self.cem.mean)
 
     def state_dict(self) -> dict:
-        state = {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(), "num_updates": self.num_updates}
+        state = {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(),
+                 "num_updates": self.num_updates}
         if self.td3 is not None:
             state["td3"] = self.td3.state_dict()
         return state
@@ -176,8 +182,8 @@ class CEMRL:
             self.td3.load_state_dict(state["td3"])
 
 
-def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuffer, actor_steps: int,
-                          batch_size: int) -> list[int]:
+def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuffer,
+                          actor_steps: int, batch_size: int) -> list[int]:
     """CEM-RL's gradient phase: improve the first N/2 actors of ``population`` in place.
 
     Returns the actor gradient steps each individual received.
@@ -217,18 +223,19 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
     while run.step < run.steps:
         # 1. sample N actors
         population = algo.cem.ask()
-        # 2. CEM-TD3: gradient steps for the first half, once start_steps steps were
-        # made
+        # 2. CEM-TD3: gradient steps for the first half, after start_steps steps
         gradient_steps = [0] * cfg.pop_size
         actor_steps = log.env_steps_of_last_generation()
         if algo.td3 is not None and run.step > cfg.start_steps and actor_steps > 0:
-            gradient_steps = train_half_population(algo, population, buffer, actor_steps, cfg.batch_size)
-        # 3. one episode each (no noise), into the buffer, counted; the budget can cut
-        # it short
+            gradient_steps = train_half_population(algo, population, buffer,
+                                                   actor_steps, cfg.batch_size)
+        # 3. one episode each (no noise), into the buffer, counted; the budget may
+        #    cut it short
         seeds = [int(s) for s in run.rng.integers(2**31, size=cfg.pop_size)]
         fitness, lengths, finished = population_episodes(
             algo.actor, population, envs, seeds, parallel=cfg.parallel_eval,
-            on_step=store if buffer is not None else None, max_steps=run.steps - run.step,
+            on_step=store if buffer is not None else None,
+            max_steps=run.steps - run.step,
         )
         run.step += int(lengths.sum())
         # 4. refit on the N/2 best of the complete episodes
@@ -237,7 +244,8 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
             algo.cem.tell(population[finished], fitness[finished])
             algo.sync_mean()
         individuals = [
-            {"origin": "trained" if g > 0 else "cem", "fitness": f, "env_steps": n, "gradient_steps": g}
+            {"origin": "trained" if g > 0 else "cem", "fitness": f, "env_steps": n,
+             "gradient_steps": g}
             for f, n, g in zip(fitness, lengths, gradient_steps, strict=True)
         ]
         log.add_generation(run.step, individuals, algo.cem, told=finished)

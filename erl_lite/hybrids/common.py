@@ -38,13 +38,15 @@ class GenerationLog:
     def __init__(self, recorder):
         self.recorder = recorder
         self.rows: list[dict] = []
-        self.path = recorder.run_dir.path / "generations.csv" if recorder.run_dir is not None else None
+        self.path = (recorder.run_dir.path / "generations.csv"
+                     if recorder.run_dir is not None else None)
 
     @property
     def generation(self) -> int:
         return self.rows[-1]["generation"] if self.rows else 0
 
-    def add_generation(self, step: int, individuals: list[dict], cem: SepCEM, told: np.ndarray) -> None:
+    def add_generation(self, step: int, individuals: list[dict], cem: SepCEM,
+                       told: np.ndarray) -> None:
         """Record a generation. ``individuals``: dicts with origin, fitness and
         optionally parent_fitness, env_steps, gradient_steps, rounds; ``told``: which
         ones the refit saw."""
@@ -53,16 +55,20 @@ class GenerationLog:
         elite = np.zeros(len(individuals), dtype=bool)
         if len(candidates) >= cem.n_elite:
             # the refit's own ranking: best first, ties by position (a stable sort)
-            elite[candidates[np.argsort(-fitness[candidates], kind="stable")[: cem.n_elite]]] = True
+            ranked = candidates[np.argsort(-fitness[candidates], kind="stable")]
+            elite[ranked[: cem.n_elite]] = True
         generation = self.generation + 1
         cem_var = float(cem.var.mean())
         new_rows = []
         for i, ind in enumerate(individuals):
             new_rows.append({
-                "generation": generation, "steps": int(step), "individual": i, "origin": ind["origin"],
-                "fitness": float(ind["fitness"]), "parent_fitness": float(ind.get("parent_fitness", math.nan)),
-                "env_steps": int(ind.get("env_steps", 0)), "gradient_steps": int(ind.get("gradient_steps", 0)),
-                "rounds": int(ind.get("rounds", 0)), "elite": bool(elite[i]), "cem_var": cem_var,
+                "generation": generation, "steps": int(step), "individual": i,
+                "origin": ind["origin"], "fitness": float(ind["fitness"]),
+                "parent_fitness": float(ind.get("parent_fitness", math.nan)),
+                "env_steps": int(ind.get("env_steps", 0)),
+                "gradient_steps": int(ind.get("gradient_steps", 0)),
+                "rounds": int(ind.get("rounds", 0)), "elite": bool(elite[i]),
+                "cem_var": cem_var,
             })
         self.rows.extend(new_rows)
         if self.path is not None:
@@ -78,14 +84,14 @@ class GenerationLog:
 
     def env_steps_of_last_generation(self) -> int:
         """The environment steps the last generation made (0 before the first)."""
-        return sum(row["env_steps"] for row in self.rows if row["generation"] == self.generation)
+        return sum(row["env_steps"] for row in self.rows
+                   if row["generation"] == self.generation)
 
     def state_dict(self) -> list:
         return [[row[c] for c in GENERATION_COLUMNS] for row in self.rows]
 
     def load_state_dict(self, rows: list) -> None:
-        """Continue from a checkpoint (rows written after it are dropped from the
-        file)."""
+        """Continue from a checkpoint (rows written since are dropped from the file)."""
         self.rows = [dict(zip(GENERATION_COLUMNS, r, strict=True)) for r in rows]
         if self.path is not None:
             self.frame().to_csv(self.path, index=False)
@@ -95,9 +101,10 @@ def check_fitness(fitness, step: int, recorder) -> None:
     """Stop the run (keeping its last checkpoint) if a fitness is NaN or infinite."""
     fitness = np.asarray(fitness, dtype=np.float64)
     if not np.all(np.isfinite(fitness)):
-        where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""
+        where = (f"; the last good checkpoint is kept in {recorder.run_dir.path}"
+                 if recorder.run_dir else "")
         raise NonFiniteLossError(
-            f"a fitness became {fitness[~np.isfinite(fitness)][0]} by environment step {step}; the run stopped{where}. "
-            "Check the rewards of the env.",
+            f"a fitness became {fitness[~np.isfinite(fitness)][0]} by environment step "
+            f"{step}; the run stopped{where}. Check the rewards of the env.",
             step,
         )

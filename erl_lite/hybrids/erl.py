@@ -81,14 +81,16 @@ class ERLParams:
     raise_after_warmup: bool = True
 
     valid: ClassVar[dict[str, str]] = {
-        "improve_ratio": "(0, inf)", "budget_per_actor": "[1, inf)", "raise_at": "[0, 1]",
-        "episodes_per_round": "[1, inf)", "raised_updates_per_step": "[1, inf)",
+        "improve_ratio": "(0, inf)", "budget_per_actor": "[1, inf)",
+        "raise_at": "[0, 1]", "episodes_per_round": "[1, inf)",
+        "raised_updates_per_step": "[1, inf)",
     }
 
     def check(self) -> None:
         super().check()
         if self.pop_size % 2 or self.pop_size < 4:
-            raise ValueError(f"pop_size must be even and at least 4 (N/2 sampled actors and N/2 trained ones), got {self.pop_size}")
+            raise ValueError("pop_size must be even and at least 4 (N/2 sampled actors "
+                             f"and N/2 trained ones), got {self.pop_size}")
 
 
 @dataclass
@@ -146,20 +148,22 @@ class ERL:
     runs (deterministically: tanh of the mean for SAC's Gaussian actor).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig, seed: int | None = None,
-                 inner: type[GradientAgent] = TD3):
+    def __init__(self, obs_dim: int, act_dim: int, config: ETD3Config | CEMSACConfig,
+                 seed: int | None = None, inner: type[GradientAgent] = TD3):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
         # TD3 (eTD3) or SAC (CEM-SAC)
         self.agent = inner(obs_dim, act_dim, config, seed=agent_seed)
         self.actor = copy.deepcopy(self.agent.actor).requires_grad_(False)
-        self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed, pop_size=config.pop_size // 2)
+        self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed,
+                            pop_size=config.pop_size // 2)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
         """The CEM mean's deterministic action."""
         obs_t = torch.as_tensor(obs, dtype=torch.float32)
-        action = self.actor.act_deterministic(obs_t) if isinstance(self.actor, GaussianActor) else self.actor(obs_t)
+        action = (self.actor.act_deterministic(obs_t)
+                  if isinstance(self.actor, GaussianActor) else self.actor(obs_t))
         return action.numpy()
 
     @property
@@ -171,7 +175,8 @@ class ERL:
         set_flat_params(self.actor, self.cem.mean)
 
     def state_dict(self) -> dict:
-        return {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(), "agent": self.agent.state_dict()}
+        return {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(),
+                "agent": self.agent.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         self.cem.load_state_dict(state["cem"])
@@ -233,7 +238,8 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
             for theta in cem_actors:  # 2. one episode each: f^CEM
                 agent.load_actor(theta)
                 fitness, length = episode(learn=False)
-                sampled.append({"origin": "cem", "fitness": fitness, "env_steps": length})
+                sampled.append(
+                    {"origin": "cem", "fitness": fitness, "env_steps": length})
             # 3. train each until it beats its own fitness
             for i, theta in enumerate(cem_actors):
                 agent.load_actor(theta)
@@ -244,11 +250,13 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
                     fitness, _ = episode(learn=False)
                     rounds += 1
                     spent = run.step - start
-                    if fitness > cfg.improve_ratio * sampled[i]["fitness"] or spent >= cfg.budget_per_actor:
+                    if (fitness > cfg.improve_ratio * sampled[i]["fitness"]
+                            or spent >= cfg.budget_per_actor):
                         break
                 trained.append({
-                    "origin": "trained", "fitness": fitness, "parent_fitness": sampled[i]["fitness"],
-                    "env_steps": spent, "gradient_steps": agent.num_updates - updates_before,
+                    "origin": "trained", "fitness": fitness,
+                    "parent_fitness": sampled[i]["fitness"], "env_steps": spent,
+                    "gradient_steps": agent.num_updates - updates_before,
                     "rounds": rounds, "theta": get_flat_params(agent.actor),
                 })
         except BudgetSpent:
@@ -256,13 +264,15 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
             pass
         # 4. merge both halves, refit CEM on the N/2 best
         individuals = sampled + trained
-        solutions = np.array([*cem_actors[: len(sampled)], *[t.pop("theta") for t in trained]])
+        solutions = np.array([*cem_actors[: len(sampled)],
+                              *[t.pop("theta") for t in trained]])
         check_fitness([ind["fitness"] for ind in individuals], run.step, run.recorder)
         if len(individuals) >= cem.n_elite:
             cem.tell(solutions, [ind["fitness"] for ind in individuals])
             erl.sync_mean()
         if individuals:
-            log.add_generation(run.step, individuals, cem, told=np.ones(len(individuals), dtype=bool))
+            log.add_generation(run.step, individuals, cem,
+                               told=np.ones(len(individuals), dtype=bool))
         # 5. the learning-curve point: the CEM mean, not counted, not buffered
         run.evaluate(act)
         run.checkpoint()
