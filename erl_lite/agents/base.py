@@ -12,7 +12,8 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 import torch
 
-INTERVAL = re.compile(r"^([\[(])\s*(-?inf|-?[0-9.e-]+)\s*,\s*(-?inf|-?[0-9.e-]+)\s*([\])])$")
+INTERVAL = re.compile(
+    r"^([\[(])\s*(-?inf|-?[0-9.e-]+)\s*,\s*(-?inf|-?[0-9.e-]+)\s*([\])])$")
 
 
 def in_interval(value: float, interval: str) -> bool:
@@ -97,8 +98,9 @@ class OffPolicyConfig(Validated):
     paper_start_steps = 10_000
 
     valid: ClassVar[dict[str, str]] = {
-        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]", "tau": "(0, 1]",
-        "batch_size": "[1, inf)", "buffer_size": "[1, inf)", "start_steps": "[0, inf)", "updates_per_step": "[1, inf)",
+        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]",
+        "tau": "(0, 1]", "batch_size": "[1, inf)", "buffer_size": "[1, inf)",
+        "start_steps": "[0, inf)", "updates_per_step": "[1, inf)",
     }
 
 

@@ -62,9 +62,11 @@ class DDPG(CheckpointMixin):
         Seeds the exploration noise.
     """
 
-    state_parts = ("actor", "critic", "target_actor", "target_critic", "actor_optimizer", "critic_optimizer")
+    state_parts = ("actor", "critic", "target_actor", "target_critic",
+                   "actor_optimizer", "critic_optimizer")
 
-    def __init__(self, obs_dim: int, act_dim: int, config: DDPGConfig | None = None, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: DDPGConfig | None = None,
+                 seed: int | None = None):
         self.config = config = config or DDPGConfig()
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         self.critic = TwinQ(obs_dim, act_dim, config.hidden_sizes, n=1)
@@ -81,13 +83,15 @@ class DDPG(CheckpointMixin):
         """pi(s), plus N(0, exploration_noise^2) when exploring, clipped to [-1, 1]."""
         action = self.actor(to_tensor(obs)).numpy()
         if explore:
-            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=action.shape)
+            action = action + self.rng.normal(
+                0.0, self.config.exploration_noise, size=action.shape)
         return np.clip(action, -1.0, 1.0)
 
     @torch.no_grad()
     def target(self, batch: Batch) -> torch.Tensor:
         """The TD target y = r + gamma (1 - d) Q'(s', pi'(s'))."""
-        target_q = self.target_critic.q1(batch.next_obs, self.target_actor(batch.next_obs))
+        next_action = self.target_actor(batch.next_obs)
+        target_q = self.target_critic.q1(batch.next_obs, next_action)
         return batch.reward + self.config.gamma * (1.0 - batch.done) * target_q
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:

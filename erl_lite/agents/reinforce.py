@@ -4,7 +4,7 @@ baseline.
 Thesis 2.2.1. After each batch of complete episodes collected with pi_theta:
 
     G_t = sum_{k >= t} gamma^(k - t) r_k             (reward-to-go)
-    A_t = G_t - b(s_t)                               (baseline: V_phi(s_t), mean G, or 0)
+    A_t = G_t - b(s_t)                               (baseline: V_phi(s_t), mean G or 0)
     theta <- theta + lr grad (1/|D|) sum_t log pi_theta(a_t|s_t) A_t
     phi   <- argmin_phi sum_t (V_phi(s_t) - G_t)^2   (a few gradient steps)
 
@@ -67,20 +67,22 @@ class ReinforceConfig(Validated):
     normalize_advantages: bool = True
 
     valid: ClassVar[dict[str, str]] = {
-        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]", "steps_per_update": "[1, inf)",
-        "value_updates": "[1, inf)", "initial_log_std": "(-inf, inf)",
+        "actor_lr": "(0, inf)", "critic_lr": "(0, inf)", "gamma": "(0, 1]",
+        "steps_per_update": "[1, inf)", "value_updates": "[1, inf)",
+        "initial_log_std": "(-inf, inf)",
     }
 
     def check(self) -> None:
         if self.baseline not in BASELINES:
-            raise ValueError(f"baseline must be one of {', '.join(BASELINES)}; got {self.baseline!r}")
+            raise ValueError(f"baseline must be one of {', '.join(BASELINES)}; "
+                             f"got {self.baseline!r}")
 
 
 class GaussianPolicy(nn.Module):
-    """pi_theta(a|s) = N(mu_theta(s), diag(sigma)^2), sigma = exp(log_std) a free
-    parameter."""
+    """pi_theta(a|s) = N(mu_theta(s), diag(sigma)^2), sigma = exp(log_std) learned."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes=(64, 64), initial_log_std: float = -0.5):
+    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes=(64, 64),
+                 initial_log_std: float = -0.5):
         super().__init__()
         self.mean = mlp([obs_dim, *hidden_sizes, act_dim], output="tanh")
         self.log_std = nn.Parameter(torch.full((act_dim,), float(initial_log_std)))
@@ -93,7 +95,8 @@ class GaussianPolicy(nn.Module):
         return self.mean(obs)
 
 
-def reward_to_go(rewards: np.ndarray, gamma: float, bootstrap: float = 0.0) -> np.ndarray:
+def reward_to_go(rewards: np.ndarray, gamma: float,
+                 bootstrap: float = 0.0) -> np.ndarray:
     """G_t = r_t + gamma G_{t+1}, with G_T = ``bootstrap`` (0 when the episode
     terminated)."""
     returns = np.empty(len(rewards), dtype=np.float64)
@@ -120,9 +123,11 @@ class Reinforce(CheckpointMixin):
 
     state_parts = ("actor", "value", "actor_optimizer", "value_optimizer")
 
-    def __init__(self, obs_dim: int, act_dim: int, config: ReinforceConfig | None = None, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int,
+                 config: ReinforceConfig | None = None, seed: int | None = None):
         self.config = config = config or ReinforceConfig()
-        self.actor = GaussianPolicy(obs_dim, act_dim, config.hidden_sizes, config.initial_log_std)
+        self.actor = GaussianPolicy(obs_dim, act_dim, config.hidden_sizes,
+                                    config.initial_log_std)
         self.value = mlp([obs_dim, *config.hidden_sizes, 1])
         self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr)
         self.value_optimizer = adam(self.value.parameters(), config.critic_lr)
@@ -141,7 +146,9 @@ class Reinforce(CheckpointMixin):
     @torch.no_grad()
     def state_value(self, obs: np.ndarray) -> float:
         """V_phi(s), to bootstrap the reward-to-go of an episode cut by a time limit."""
-        return float(self.value(to_tensor(obs))) if self.config.baseline == "value" else 0.0
+        if self.config.baseline != "value":
+            return 0.0
+        return float(self.value(to_tensor(obs)))
 
     def update(self, episodes: list[dict]) -> dict[str, torch.Tensor]:
         """One policy-gradient step on a batch of episodes.
@@ -155,7 +162,9 @@ class Reinforce(CheckpointMixin):
         obs = to_tensor(np.concatenate([ep["obs"] for ep in episodes]))
         actions = to_tensor(np.concatenate([ep["action"] for ep in episodes]))
         # G_t, the reward-to-go of every step
-        returns = to_tensor(np.concatenate([reward_to_go(ep["reward"], cfg.gamma, ep["bootstrap"]) for ep in episodes]))
+        returns = to_tensor(np.concatenate(
+            [reward_to_go(ep["reward"], cfg.gamma, ep["bootstrap"])
+             for ep in episodes]))
 
         # A_t = G_t - b(s_t)
         if cfg.baseline == "value":

@@ -62,14 +62,15 @@ class SACConfig(OffPolicyConfig):
     target_entropy: float | None = None
     alpha_lr: float = 3e-4
 
-    valid: ClassVar[dict[str, str]] = {"alpha": "(0, inf)", "alpha_lr": "(0, inf)", "target_entropy": "(-inf, inf)"}
+    valid: ClassVar[dict[str, str]] = {
+        "alpha": "(0, inf)", "alpha_lr": "(0, inf)", "target_entropy": "(-inf, inf)",
+    }
 
     paper_start_steps = 10_000
 
 
 class SAC(CheckpointMixin):
-    """A SAC agent: tanh-Gaussian actor, twin critics and their targets, the
-    temperature.
+    """A SAC agent: tanh-Gaussian actor, twin critics and their targets, temperature.
 
     Parameters
     ----------
@@ -81,18 +82,23 @@ class SAC(CheckpointMixin):
         seeds); kept so that every agent has the same constructor.
     """
 
-    state_parts = ("actor", "critic", "target_critic", "actor_optimizer", "critic_optimizer")
+    state_parts = ("actor", "critic", "target_critic", "actor_optimizer",
+                   "critic_optimizer")
 
-    def __init__(self, obs_dim: int, act_dim: int, config: SACConfig | None = None, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: SACConfig | None = None,
+                 seed: int | None = None):
         self.config = config = config or SACConfig()
         self.actor = GaussianActor(obs_dim, act_dim, config.hidden_sizes)
         self.critic = TwinQ(obs_dim, act_dim, config.hidden_sizes, n=2)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr)
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr)
-        self.log_alpha = torch.tensor(math.log(config.alpha), requires_grad=config.autotune_alpha)
-        self.alpha_optimizer = adam([self.log_alpha], config.alpha_lr) if config.autotune_alpha else None
-        self.target_entropy = -float(act_dim) if config.target_entropy is None else config.target_entropy
+        self.log_alpha = torch.tensor(math.log(config.alpha),
+                                      requires_grad=config.autotune_alpha)
+        self.alpha_optimizer = (adam([self.log_alpha], config.alpha_lr)
+                                if config.autotune_alpha else None)
+        self.target_entropy = (-float(act_dim) if config.target_entropy is None
+                               else config.target_entropy)
         self.num_updates = 0
         self.actor_params = list(self.actor.parameters())  # walked once
 
@@ -111,11 +117,12 @@ class SAC(CheckpointMixin):
 
     @torch.no_grad()
     def target(self, batch: Batch) -> torch.Tensor:
-        """The soft TD target y = r + gamma (1 - d) (min_i Q'_i(s', a') - alpha log
-        pi(a'|s')), a' ~ pi(.|s')."""
+        """The soft TD target y = r + gamma (1 - d) (min_i Q'_i(s', a')
+        - alpha log pi(a'|s')), a' ~ pi(.|s')."""
         next_action, next_log_prob = self.actor(batch.next_obs)
         target_q = self.target_critic(batch.next_obs, next_action).min(dim=0).values
-        return batch.reward + self.config.gamma * (1.0 - batch.done) * (target_q - self.log_alpha.exp() * next_log_prob)
+        soft_q = target_q - self.log_alpha.exp() * next_log_prob
+        return batch.reward + self.config.gamma * (1.0 - batch.done) * soft_q
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
         """One SAC update on a mini-batch; returns the losses (as tensors)."""
@@ -138,11 +145,13 @@ class SAC(CheckpointMixin):
         self.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward(inputs=self.actor_params)
         self.actor_optimizer.step()
-        losses = {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach()}
+        losses = {"critic_loss": critic_loss.detach(),
+                  "actor_loss": actor_loss.detach()}
 
         if self.alpha_optimizer is not None:
             # J(alpha) = E[-log alpha (log pi(a~|s) + H_target)]
-            alpha_loss = -(self.log_alpha * (log_prob.detach() + self.target_entropy)).mean()
+            entropy_gap = log_prob.detach() + self.target_entropy
+            alpha_loss = -(self.log_alpha * entropy_gap).mean()
             self.alpha_optimizer.zero_grad(set_to_none=True)
             alpha_loss.backward()
             self.alpha_optimizer.step()

@@ -57,7 +57,8 @@ class TD3Config(OffPolicyConfig):
     policy_delay: int = 2
 
     valid: ClassVar[dict[str, str]] = {
-        "exploration_noise": "[0, inf)", "policy_noise": "[0, inf)", "noise_clip": "[0, inf)", "policy_delay": "[1, inf)",
+        "exploration_noise": "[0, inf)", "policy_noise": "[0, inf)",
+        "noise_clip": "[0, inf)", "policy_delay": "[1, inf)",
     }
 
     paper_start_steps = 25_000
@@ -75,9 +76,11 @@ class TD3(CheckpointMixin):
         Seeds the exploration noise (network initialisation uses torch's global RNG).
     """
 
-    state_parts = ("actor", "critic", "target_actor", "target_critic", "actor_optimizer", "critic_optimizer")
+    state_parts = ("actor", "critic", "target_actor", "target_critic",
+                   "actor_optimizer", "critic_optimizer")
 
-    def __init__(self, obs_dim: int, act_dim: int, config: TD3Config | None = None, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: TD3Config | None = None,
+                 seed: int | None = None):
         self.config = config = config or TD3Config()
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         self.critic = TwinQ(obs_dim, act_dim, config.hidden_sizes, n=2)
@@ -89,7 +92,8 @@ class TD3(CheckpointMixin):
         self.num_updates = 0
         # parameter lists, walked once: phi' and theta' with their online phi and theta
         self.actor_params = list(self.actor.parameters())
-        self.target_params = [*self.target_critic.parameters(), *self.target_actor.parameters()]
+        self.target_params = [*self.target_critic.parameters(),
+                              *self.target_actor.parameters()]
         self.online_params = [*self.critic.parameters(), *self.actor.parameters()]
 
     @torch.no_grad()
@@ -97,7 +101,8 @@ class TD3(CheckpointMixin):
         """pi(s), plus N(0, exploration_noise^2) when exploring, clipped to [-1, 1]."""
         action = self.actor(to_tensor(obs)).numpy()
         if explore:
-            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=action.shape)
+            action = action + self.rng.normal(
+                0.0, self.config.exploration_noise, size=action.shape)
         return np.clip(action, -1.0, 1.0)
 
     @torch.no_grad()
@@ -106,7 +111,8 @@ class TD3(CheckpointMixin):
         target action a'."""
         cfg = self.config
         # a' = clip(pi'(s') + clip(eps, -c, c), -1, 1),  eps ~ N(0, policy_noise^2)
-        noise = (torch.randn_like(batch.action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+        noise = torch.randn_like(batch.action) * cfg.policy_noise
+        noise = noise.clamp(-cfg.noise_clip, cfg.noise_clip)
         next_action = (self.target_actor(batch.next_obs) + noise).clamp(-1.0, 1.0)
         # y = r + gamma (1 - d) min_i Q'_i(s', a')
         target_q = self.target_critic(batch.next_obs, next_action).min(dim=0).values
