@@ -34,18 +34,20 @@ class ReplayBuffer:
         Seeds the sampling of mini-batch indices.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, capacity: int, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, capacity: int,
+                 seed: int | None = None):
         if capacity <= 0:
-            raise ValueError(f"buffer capacity must be a positive integer, got {capacity}")
+            raise ValueError(
+                f"buffer capacity must be a positive integer, got {capacity}")
         self.capacity = int(capacity)
-        # empty: pages are only touched as they fill; numpy views share the tensors'
-        # memory
+        # empty: pages are touched as they fill; numpy views share the tensors' memory
         self.obs = torch.empty((self.capacity, obs_dim), dtype=torch.float32)
         self.action = torch.empty((self.capacity, act_dim), dtype=torch.float32)
         self.reward = torch.empty(self.capacity, dtype=torch.float32)
         self.next_obs = torch.empty((self.capacity, obs_dim), dtype=torch.float32)
         self.done = torch.empty(self.capacity, dtype=torch.float32)
-        self._arrays = [t.numpy() for t in (self.obs, self.action, self.reward, self.next_obs, self.done)]
+        self._arrays = [t.numpy() for t in (self.obs, self.action, self.reward,
+                                            self.next_obs, self.done)]
         self.ptr = 0  # where the next transition goes
         self.size = 0
         self.rng = np.random.default_rng(seed)
@@ -53,7 +55,8 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float,
+            next_obs: np.ndarray, terminated: bool) -> None:
         """Store one transition; ``terminated`` (not ``truncated``) decides whether to
         bootstrap."""
         i = self.ptr
@@ -63,12 +66,12 @@ class ReplayBuffer:
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, batch_size: int) -> Batch:
-        """A mini-batch drawn uniformly, with replacement, from the stored
-        transitions."""
+        """A mini-batch drawn uniformly with replacement from the stored transitions."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         idx = torch.from_numpy(self.rng.integers(0, self.size, size=batch_size))
-        return Batch(self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx], self.done[idx])
+        return Batch(self.obs[idx], self.action[idx], self.reward[idx],
+                     self.next_obs[idx], self.done[idx])
 
     def state_dict(self) -> dict:
         """The stored transitions (in storage order), the write position and the
@@ -87,11 +90,12 @@ class ReplayBuffer:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        if state["capacity"] != self.capacity or state["obs"].shape[1:] != self.obs.shape[1:]:
+        if (state["capacity"] != self.capacity
+                or state["obs"].shape[1:] != self.obs.shape[1:]):
             raise ValueError(
                 f"buffer state of capacity {state['capacity']} and observation shape "
-                f"{tuple(state['obs'].shape[1:])} does not fit a buffer of capacity {self.capacity} "
-                f"and observation shape {tuple(self.obs.shape[1:])}"
+                f"{tuple(state['obs'].shape[1:])} does not fit a buffer of capacity "
+                f"{self.capacity} and observation shape {tuple(self.obs.shape[1:])}"
             )
         n = state["size"]
         for name in ("obs", "action", "reward", "next_obs", "done"):

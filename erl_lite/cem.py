@@ -70,21 +70,30 @@ class SepCEM:
             raise ValueError(f"mean must be a non-empty vector, got shape {mean.shape}")
         if not np.all(np.isfinite(mean)):
             raise ValueError("mean must be finite: it holds NaN or infinite values")
-        if isinstance(pop_size, bool) or not float(pop_size).is_integer() or pop_size < 2:
-            raise ValueError(f"pop_size must be an integer of at least 2, got {pop_size!r}")
+        if (isinstance(pop_size, bool) or not float(pop_size).is_integer()
+                or pop_size < 2):
+            raise ValueError(
+                f"pop_size must be an integer of at least 2, got {pop_size!r}")
         if antithetic and pop_size % 2:
-            raise ValueError(f"antithetic sampling needs an even pop_size, got {pop_size}")
+            raise ValueError(
+                f"antithetic sampling needs an even pop_size, got {pop_size}")
         n_elite = pop_size // 2 if n_elite is None else n_elite
         if not 1 <= n_elite <= pop_size:
-            raise ValueError(f"n_elite must be between 1 and pop_size ({pop_size}), got {n_elite}")
-        # NaN fails too
-        if not (sigma_init > 0 and extra_var >= 0 and extra_var_limit >= 0 and 0 <= extra_var_decay <= 1):
-            raise ValueError("sigma_init must be > 0, extra_var and extra_var_limit >= 0, extra_var_decay in [0, 1]")
+            raise ValueError(f"n_elite must be between 1 and pop_size ({pop_size}), "
+                             f"got {n_elite}")
+        if not (sigma_init > 0 and extra_var >= 0 and extra_var_limit >= 0
+                and 0 <= extra_var_decay <= 1):  # NaN fails too
+            raise ValueError("sigma_init must be > 0, extra_var and "
+                             "extra_var_limit >= 0, extra_var_decay in [0, 1]")
         self._mean = mean.copy()
         self._var = np.full(mean.size, float(sigma_init))
         self.pop_size, self.n_elite = int(pop_size), int(n_elite)
-        self.extra_var, self.extra_var_limit, self.extra_var_decay = float(extra_var), float(extra_var_limit), float(extra_var_decay)
-        self.elitism, self.antithetic, self.shrink_by_elites = bool(elitism), bool(antithetic), bool(shrink_by_elites)
+        self.extra_var = float(extra_var)
+        self.extra_var_limit = float(extra_var_limit)
+        self.extra_var_decay = float(extra_var_decay)
+        self.elitism = bool(elitism)
+        self.antithetic = bool(antithetic)
+        self.shrink_by_elites = bool(shrink_by_elites)
         self.rng = np.random.default_rng(seed)
         self._elite: np.ndarray | None = None
         self.elite_fitness: float | None = None
@@ -140,11 +149,14 @@ class SepCEM:
         solutions = np.asarray(solutions, dtype=np.float64)
         fitness = np.asarray(fitness, dtype=np.float64).reshape(-1)
         if solutions.ndim != 2 or solutions.shape[1] != self.dim:
-            raise ValueError(f"solutions must have shape (n, {self.dim}), got {solutions.shape}")
+            raise ValueError(f"solutions must have shape (n, {self.dim}), "
+                             f"got {solutions.shape}")
         if len(fitness) != len(solutions):
-            raise ValueError(f"got {len(solutions)} solutions but {len(fitness)} fitness values")
+            raise ValueError(
+                f"got {len(solutions)} solutions but {len(fitness)} fitness values")
         if len(solutions) < self.n_elite:
-            raise ValueError(f"tell needs at least n_elite = {self.n_elite} solutions, got {len(solutions)}")
+            raise ValueError(f"tell needs at least n_elite = {self.n_elite} solutions, "
+                             f"got {len(solutions)}")
         if not np.all(np.isfinite(fitness)):
             raise ValueError("fitness values must be finite")
         order = np.argsort(-fitness, kind="stable")  # best first
@@ -157,16 +169,19 @@ class SepCEM:
         if self.shrink_by_elites:
             spread = spread / self.n_elite
         self._var = spread + self.extra_var
-        self.extra_var = self.extra_var_decay * self.extra_var + (1 - self.extra_var_decay) * self.extra_var_limit
+        decay = self.extra_var_decay
+        self.extra_var = decay * self.extra_var + (1 - decay) * self.extra_var_limit
         self._elite, self.elite_fitness = elites[0].copy(), float(fitness[order[0]])
         self.generation += 1
 
     def state_dict(self) -> dict:
         """Everything needed to continue the search, as tensors (checkpoints load with
         weights_only=True)."""
+        elite = None if self._elite is None else torch.from_numpy(self._elite.copy())
         return {
-            "mean": torch.from_numpy(self._mean.copy()), "var": torch.from_numpy(self._var.copy()), "extra_var": self.extra_var,
-            "elite": None if self._elite is None else torch.from_numpy(self._elite.copy()), "elite_fitness": self.elite_fitness,
+            "mean": torch.from_numpy(self._mean.copy()),
+            "var": torch.from_numpy(self._var.copy()), "extra_var": self.extra_var,
+            "elite": elite, "elite_fitness": self.elite_fitness,
             "generation": self.generation, "rng": self.rng.bit_generator.state,
         }
 
@@ -174,7 +189,8 @@ class SepCEM:
         self._mean = np.array(state["mean"], dtype=np.float64)
         self._var = np.array(state["var"], dtype=np.float64)
         self.extra_var = float(state["extra_var"])
-        self._elite = None if state["elite"] is None else np.array(state["elite"], dtype=np.float64)
+        self._elite = (None if state["elite"] is None
+                       else np.array(state["elite"], dtype=np.float64))
         self.elite_fitness = state["elite_fitness"]
         self.generation = int(state["generation"])
         self.rng.bit_generator.state = state["rng"]

@@ -70,7 +70,8 @@ def on_policy_loop(agent, run: TrainingState) -> None:
             terminated = truncated = False
             while not (terminated or truncated) and run.step < run.steps:
                 action = agent.act(obs, explore=True)
-                next_obs, reward, terminated, truncated = run.env_step(np.clip(action, -1.0, 1.0))
+                next_obs, reward, terminated, truncated = run.env_step(
+                    np.clip(action, -1.0, 1.0))
                 observations.append(obs)
                 actions.append(action)
                 rewards.append(reward)

@@ -32,8 +32,10 @@ class MLP(nn.Module):
     def __init__(self, sizes: Sequence[int], output: str | None = None):
         super().__init__()
         if output not in ACTIVATIONS:
-            raise ValueError(f"output must be one of {list(ACTIVATIONS)}, got {output!r}")
-        self.layers = nn.ModuleList(nn.Linear(sizes[i], sizes[i + 1]) for i in range(len(sizes) - 1))
+            raise ValueError(
+                f"output must be one of {list(ACTIVATIONS)}, got {output!r}")
+        self.layers = nn.ModuleList(nn.Linear(sizes[i], sizes[i + 1])
+                                    for i in range(len(sizes) - 1))
         self.output = output
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -54,7 +56,8 @@ class DeterministicActor(nn.Module):
     """mu_theta(s): observation -> action in [-1, 1] through a final tanh (TD3, DDPG,
     CEM)."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)):
+    def __init__(self, obs_dim: int, act_dim: int,
+                 hidden_sizes: Sequence[int] = (256, 256)):
         super().__init__()
         self.net = mlp([obs_dim, *hidden_sizes, act_dim], output="tanh")
 
@@ -62,14 +65,16 @@ class DeterministicActor(nn.Module):
         return self.net(obs)
 
 
-def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor,
+                           log_std: torch.Tensor) -> torch.Tensor:
     """log pi(a|s) of a = tanh(u), u ~ N(mean, exp(log_std)^2), summed over action
     dimensions.
 
     log pi(a|s) = log N(u; mean, std) - sum_j log(1 - tanh(u_j)^2), where
     log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)) is the numerically stable form.
     """
-    normal_log_prob = -0.5 * ((u - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)
+    normal_log_prob = (-0.5 * ((u - mean) / log_std.exp()) ** 2 - log_std
+                       - 0.5 * math.log(2 * math.pi))
     log_det_jacobian = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))
     return (normal_log_prob - log_det_jacobian).sum(-1)
 
@@ -78,7 +83,8 @@ class GaussianActor(nn.Module):
     """pi_theta(.|s) of SAC: a shared trunk, a mean head and a log-std head, squashed by
     tanh."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256)):
+    def __init__(self, obs_dim: int, act_dim: int,
+                 hidden_sizes: Sequence[int] = (256, 256)):
         super().__init__()
         self.trunk = mlp([obs_dim, *hidden_sizes], output="relu")
         self.mean_head = nn.Linear(hidden_sizes[-1], act_dim)
@@ -90,7 +96,8 @@ class GaussianActor(nn.Module):
         log_std = self.log_std_head(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
         return self.mean_head(h), log_std
 
-    def forward(self, obs: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, obs: torch.Tensor,
+                deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         """Sample a = tanh(u) by reparameterisation; return (a, log pi(a|s)).
 
         With ``deterministic`` the action is tanh(mean) (used for evaluation).
@@ -111,9 +118,11 @@ class TwinQ(nn.Module):
     ``forward`` returns a tensor of shape (n, B): row i is Q_phi_i(s, a).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int] = (256, 256), n: int = 2):
+    def __init__(self, obs_dim: int, act_dim: int,
+                 hidden_sizes: Sequence[int] = (256, 256), n: int = 2):
         super().__init__()
-        self.q_nets = nn.ModuleList(mlp([obs_dim + act_dim, *hidden_sizes, 1]) for _ in range(n))
+        self.q_nets = nn.ModuleList(mlp([obs_dim + act_dim, *hidden_sizes, 1])
+                                    for _ in range(n))
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         x = torch.cat([obs, action], dim=-1)
@@ -124,7 +133,8 @@ class TwinQ(nn.Module):
         return self.q_nets[0](torch.cat([obs, action], dim=-1)).squeeze(-1)
 
 
-def polyak_update(target: nn.Module | list, online: nn.Module | list, tau: float) -> None:
+def polyak_update(target: nn.Module | list, online: nn.Module | list,
+                  tau: float) -> None:
     """theta' <- (1 - tau) theta' + tau theta, for every parameter, in place (one fused
     kernel).
 
@@ -139,7 +149,8 @@ def polyak_update(target: nn.Module | list, online: nn.Module | list, tau: float
 
 def get_flat_params(module: nn.Module) -> np.ndarray:
     """All parameters of ``module`` as one float64 vector (the CEM search space)."""
-    return nn.utils.parameters_to_vector(module.parameters()).detach().double().numpy().copy()
+    flat = nn.utils.parameters_to_vector(module.parameters())
+    return flat.detach().double().numpy().copy()
 
 
 def set_flat_params(module: nn.Module, flat: np.ndarray) -> None:
@@ -147,7 +158,8 @@ def set_flat_params(module: nn.Module, flat: np.ndarray) -> None:
     n = sum(p.numel() for p in module.parameters())
     flat = np.asarray(flat)
     if flat.shape != (n,):
-        raise ValueError(f"expected a flat parameter vector of shape ({n},), got {flat.shape}")
+        raise ValueError(
+            f"expected a flat parameter vector of shape ({n},), got {flat.shape}")
     vec = torch.as_tensor(flat, dtype=next(module.parameters()).dtype)
     with torch.no_grad():
         nn.utils.vector_to_parameters(vec, module.parameters())

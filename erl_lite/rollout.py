@@ -13,7 +13,8 @@ from .envs import EnvSpec, make_env
 PolicyFn = Callable[[np.ndarray], np.ndarray]
 
 
-def run_episode(policy: PolicyFn, env: gym.Env, seed: int | None = None) -> tuple[float, int]:
+def run_episode(policy: PolicyFn, env: gym.Env,
+                seed: int | None = None) -> tuple[float, int]:
     """Run ``policy`` for one episode (until termination or truncation).
 
     Returns
@@ -31,14 +32,16 @@ def run_episode(policy: PolicyFn, env: gym.Env, seed: int | None = None) -> tupl
     return total, length
 
 
-def evaluate_episodes(policy: PolicyFn, env: gym.Env, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def evaluate_episodes(policy: PolicyFn, env: gym.Env, episodes: int,
+                      seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Returns and lengths of ``episodes`` episodes, episode k starting from
     ``reset(seed=seed + k)``."""
     results = [run_episode(policy, env, seed=seed + k) for k in range(episodes)]
     return np.array([r for r, _ in results]), np.array([n for _, n in results])
 
 
-def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10, seed: int = 0) -> tuple[float, float]:
+def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10,
+             seed: int = 0) -> tuple[float, float]:
     """Mean and standard deviation of the undiscounted return of ``policy`` over
     ``episodes`` episodes.
 
@@ -85,7 +88,8 @@ class StackedActors(torch.nn.Module):
             self.weights.append(w.transpose(1, 2).contiguous())
             self.biases.append(b.unsqueeze(1))
         if offset != flat.shape[1]:
-            raise ValueError("StackedActors handles MLPs of Linear layers (ReLU hidden, tanh output) only")
+            raise ValueError("StackedActors handles MLPs of Linear layers "
+                             "(ReLU hidden, tanh output) only")
 
     def subset(self, indices: list[int]) -> StackedActors:
         """The actors ``indices`` only (when some episodes have ended)."""
@@ -135,12 +139,15 @@ def population_episodes(
         Stop once this many steps have been made in all (the budget); unfinished
         episodes return what they collected so far.
 
-    Returns ------- (returns, lengths, finished): arrays of shape (N,); ``finished`` is
-    False for an episode that the budget cut short.
+    Returns
+    -------
+    (returns, lengths, finished): arrays of shape (N,); ``finished`` is False for an
+    episode that the budget cut short.
     """
     n = len(population)
     if len(envs) < n or len(seeds) < n:
-        raise ValueError(f"need {n} envs and seeds for a population of {n}, got {len(envs)} and {len(seeds)}")
+        raise ValueError(f"need {n} envs and seeds for a population of {n}, "
+                         f"got {len(envs)} and {len(seeds)}")
     returns, lengths, finished = [0.0] * n, [0] * n, [False] * n
     budget = np.inf if max_steps is None else max_steps
     made = 0  # steps made in all
@@ -151,7 +158,8 @@ def population_episodes(
             obs, _ = envs[i].reset(seed=seeds[i])
             done = False
             while not done and made < budget:
-                action = actor(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy()
+                obs_t = torch.as_tensor(obs, dtype=torch.float32)
+                action = actor(obs_t[None])[0].numpy()
                 next_obs, reward, terminated, truncated, _ = envs[i].step(action)
                 if on_step is not None:
                     on_step(i, obs, action, reward, next_obs, terminated)
@@ -166,7 +174,8 @@ def population_episodes(
         active = list(range(n))
         running = stacked  # the actors whose episodes are still running
         while active and made < budget:
-            obs = torch.as_tensor(np.stack([observations[i] for i in active]), dtype=torch.float32)
+            obs = torch.as_tensor(np.stack([observations[i] for i in active]),
+                                  dtype=torch.float32)
             actions = running(obs).numpy()
             still = []
             for k, i in enumerate(active):
@@ -174,7 +183,8 @@ def population_episodes(
                     break
                 next_obs, reward, terminated, truncated, _ = envs[i].step(actions[k])
                 if on_step is not None:
-                    on_step(i, observations[i], actions[k], reward, next_obs, terminated)
+                    on_step(i, observations[i], actions[k], reward, next_obs,
+                            terminated)
                 returns[i] += float(reward)
                 lengths[i] += 1
                 made += 1
