@@ -57,8 +57,8 @@ class ReplayBuffer:
 
     def add(self, obs: np.ndarray, action: np.ndarray, reward: float,
             next_obs: np.ndarray, terminated: bool) -> None:
-        """Store one transition; ``terminated`` (not ``truncated``) decides whether to
-        bootstrap."""
+        """Store one transition; ``terminated`` (not ``truncated``)
+        decides whether to bootstrap."""
         i = self.ptr
         o, a, r, o2, d = self._arrays
         o[i], a[i], r[i], o2[i], d[i] = obs, action, reward, next_obs, float(terminated)

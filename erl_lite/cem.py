@@ -140,8 +140,7 @@ class SepCEM:
         return population
 
     def tell(self, solutions: np.ndarray, fitness: np.ndarray) -> None:
-        """Refit the distribution on the N_e best ``solutions`` (higher ``fitness`` is
-        better).
+        """Refit the distribution on the N_e ``solutions`` of highest ``fitness``.
 
         ``solutions`` may hold more rows than pop_size (the hybrids merge two
         half-populations).

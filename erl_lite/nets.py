@@ -67,8 +67,7 @@ class DeterministicActor(nn.Module):
 
 def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor,
                            log_std: torch.Tensor) -> torch.Tensor:
-    """log pi(a|s) of a = tanh(u), u ~ N(mean, exp(log_std)^2), summed over action
-    dimensions.
+    """log pi(a|s) of a = tanh(u), u ~ N(mean, exp(log_std)^2), summed over actions.
 
     log pi(a|s) = log N(u; mean, std) - sum_j log(1 - tanh(u_j)^2), where
     log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)) is the numerically stable form.
@@ -80,8 +79,8 @@ def tanh_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor,
 
 
 class GaussianActor(nn.Module):
-    """pi_theta(.|s) of SAC: a shared trunk, a mean head and a log-std head, squashed by
-    tanh."""
+    """pi_theta(.|s) of SAC: a shared trunk, a mean head and a log-std head,
+    squashed by tanh."""
 
     def __init__(self, obs_dim: int, act_dim: int,
                  hidden_sizes: Sequence[int] = (256, 256)):

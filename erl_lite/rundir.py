@@ -93,8 +93,7 @@ class RunDirectory:
         self.lock_path = self.path / "lock"
         self._lock_file = None
 
-    # -- state of the directory
-    # ---------------------------------------------------------
+    # -- state of the directory --------------------------------------------------------
     def is_done(self) -> bool:
         return self.done_path.exists()
 
@@ -221,8 +220,7 @@ class RunDirectory:
         self.truncate_curve([])
         (self.path / "generations.csv").unlink(missing_ok=True)
 
-    # -- the learning curve
-    # -------------------------------------------------------------
+    # -- the learning curve ------------------------------------------------------------
     def append_curve_row(self, row: dict) -> None:
         with writing(self.curve_path), open(self.curve_path, "a", newline="") as f:
             csv.writer(f).writerow([row[c] for c in CURVE_COLUMNS])
@@ -242,8 +240,7 @@ class RunDirectory:
         record one)."""
         return read_curve_file(self.curve_path)
 
-    # -- checkpoints
-    # ----------------------------------------------------------------------
+    # -- checkpoints -------------------------------------------------------------------
     def save_checkpoint(self, state: dict) -> None:
         atomic_torch_save({"format": CHECKPOINT_FORMAT, **state}, self.checkpoint_path)
 

@@ -37,7 +37,8 @@ class EvalConfig(Validated):
     eval_every: int = 5_000
     eval_episodes: int = 10
 
-    valid: ClassVar[dict[str, str]] = {"eval_every": "[1, inf)", "eval_episodes": "[1, inf)"}
+    valid: ClassVar[dict[str, str]] = {"eval_every": "[1, inf)",
+                                       "eval_episodes": "[1, inf)"}
 
 
 class NonFiniteError(RuntimeError):
@@ -64,7 +65,8 @@ class Recorder:
     episode or generation boundary) and what goes in it.
     """
 
-    def __init__(self, config: dict, eval_config: EvalConfig, eval_env: gym.Env, run_dir: RunDirectory | None, progress: bool):
+    def __init__(self, config: dict, eval_config: EvalConfig, eval_env: gym.Env,
+                 run_dir: RunDirectory | None, progress: bool):
         self.config = config
         self.eval_config = eval_config
         self.eval_env = eval_env
@@ -79,7 +81,8 @@ class Recorder:
         # the agent's gradient updates so far (set by train)
         self.count_updates: Callable[[], int] = lambda: 0
         self._last_loss_log: dict[str, int] = {}
-        self.bar = tqdm(total=config["steps"], unit="step", disable=not progress, dynamic_ncols=True, desc=f"{config['algo']} {config['env']}")
+        self.bar = tqdm(total=config["steps"], unit="step", disable=not progress,
+                        dynamic_ncols=True, desc=f"{config['algo']} {config['env']}")
 
     @property
     def next_eval(self) -> int:
@@ -93,20 +96,24 @@ class Recorder:
         """Evaluate ``act`` (deterministic, in [-1, 1]) and append a row to the curve:
         the return's mean and SD, the mean episode length and the gradient updates made
         so far."""
-        returns, lengths = evaluate_episodes(act, self.eval_env, self.eval_config.eval_episodes, self.eval_seed)
+        returns, lengths = evaluate_episodes(
+            act, self.eval_env, self.eval_config.eval_episodes, self.eval_seed)
         row = {
-            "steps": int(step), "return_mean": float(returns.mean()), "return_std": float(returns.std()),
-            "length_mean": float(lengths.mean()), "updates": int(self.count_updates()), "wall_time": round(self.elapsed(), 3),
+            "steps": int(step), "return_mean": float(returns.mean()),
+            "return_std": float(returns.std()), "length_mean": float(lengths.mean()),
+            "updates": int(self.count_updates()), "wall_time": round(self.elapsed(), 3),
         }
         self.rows.append(row)
         if self.run_dir is not None:
             self.run_dir.append_curve_row(row)
         self.checkpoint_pending = True
-        self.bar.set_postfix_str(f"eval {row['return_mean']:.1f} ± {row['return_std']:.1f}")
+        self.bar.set_postfix_str(
+            f"eval {row['return_mean']:.1f} ± {row['return_std']:.1f}")
         if self.writer is not None:
             self.writer.add_scalar("eval/return_mean", row["return_mean"], step)
             self.writer.add_scalar("eval/return_std", row["return_std"], step)
-            self.writer.add_scalar("time/steps_per_second", step / max(row["wall_time"], 1e-9), step)
+            self.writer.add_scalar("time/steps_per_second",
+                                   step / max(row["wall_time"], 1e-9), step)
             self.writer.flush()
         return row
 
@@ -116,7 +123,8 @@ class Recorder:
         try:
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:
-            raise ValueError("tensorboard=True needs the tensorboard package: pip install tensorboard==2.21.0") from None
+            raise ValueError("tensorboard=True needs the tensorboard package: "
+                             "pip install tensorboard==2.21.0") from None
         self.writer = SummaryWriter(str(log_dir), purge_step=step if step > 0 else None)
 
     def log_losses(self, losses: dict[str, torch.Tensor], step: int) -> None:
@@ -130,7 +138,8 @@ class Recorder:
                 self._last_loss_log[name] = step
                 self.writer.add_scalar(f"loss/{name}", float(value), step)
 
-    def maybe_evaluate(self, step: int, act: Callable[[np.ndarray], np.ndarray]) -> None:
+    def maybe_evaluate(self, step: int,
+                       act: Callable[[np.ndarray], np.ndarray]) -> None:
         """Evaluate if ``step`` has reached the next scheduled evaluation."""
         if step >= self.next_eval:
             self.evaluate(step, act)
@@ -145,7 +154,8 @@ class Recorder:
         self.bar.update(step - self.bar.n)
 
     def state(self) -> dict:
-        return {"curve_rows": [[r[c] for c in CURVE_COLUMNS] for r in self.rows], "wall_time": self.elapsed()}
+        return {"curve_rows": [[r[c] for c in CURVE_COLUMNS] for r in self.rows],
+                "wall_time": self.elapsed()}
 
     def load_state(self, state: dict) -> None:
         self.rows = recorded_rows(state["curve_rows"])
@@ -156,7 +166,10 @@ class Recorder:
 
     def save_checkpoint(self, state: dict) -> None:
         if self.run_dir is not None:
-            self.run_dir.save_checkpoint({"algo": self.config["algo"], "config": self.config, "recorder": self.state(), **state})
+            self.run_dir.save_checkpoint({
+                "algo": self.config["algo"], "config": self.config,
+                "recorder": self.state(), **state,
+            })
         self.checkpoint_pending = False
 
     def curve(self) -> pd.DataFrame:
@@ -183,16 +196,19 @@ def set_rng_states(state: dict, loop_rng: np.random.Generator) -> None:
     loop_rng.bit_generator.state = state["numpy"]
 
 
-def check_finite(losses: dict[str, torch.Tensor], step: int, recorder: Recorder) -> None:
+def check_finite(losses: dict[str, torch.Tensor], step: int,
+                 recorder: Recorder) -> None:
     """Stop the run with NonFiniteLossError if a loss is NaN or infinite (and log the
     losses)."""
     recorder.log_losses(losses, step)
     for name, value in losses.items():
         if not torch.isfinite(value):
-            where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""
+            where = (f"; the last good checkpoint is kept in {recorder.run_dir.path}"
+                     if recorder.run_dir else "")
             raise NonFiniteLossError(
-                f"{name} became {float(value)} at environment step {step}; the run stopped{where}. "
-                "Check the rewards and observations of the env, or lower the learning rates.",
+                f"{name} became {float(value)} at environment step {step}; the run "
+                f"stopped{where}. Check the rewards and observations of the env, or "
+                "lower the learning rates.",
                 step,
             )
 
@@ -213,8 +229,9 @@ class TrainingState:
     ``finish``.
     """
 
-    def __init__(self, env: gym.Env, new_env: Callable[[], gym.Env], cfg: Any, recorder: Recorder, steps: int,
-                 rng: np.random.Generator, resume: dict | None = None):
+    def __init__(self, env: gym.Env, new_env: Callable[[], gym.Env], cfg: Any,
+                 recorder: Recorder, steps: int, rng: np.random.Generator,
+                 resume: dict | None = None):
         self.env = env  # the training env (actions in [-1, 1])
         # another env of the same task (to run a population side by side)
         self.new_env = new_env
@@ -225,7 +242,8 @@ class TrainingState:
         self.resume = resume
         self.step = 0
         self.parts: dict[str, Any] = {}
-        self.obs_dim, self.act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+        self.obs_dim = env.observation_space.shape[0]
+        self.act_dim = env.action_space.shape[0]
 
     @property
     def resumed(self) -> bool:
@@ -235,7 +253,8 @@ class TrainingState:
         """The run's replay buffer: capacity buffer_size (at most the budget), seeded
         from the loop's stream."""
         capacity = min(self.cfg.buffer_size, self.steps)
-        return ReplayBuffer(self.obs_dim, self.act_dim, capacity, seed=int(self.rng.integers(2**31)))
+        return ReplayBuffer(self.obs_dim, self.act_dim, capacity,
+                            seed=int(self.rng.integers(2**31)))
 
     def track(self, **parts: Any) -> None:
         """The parts a checkpoint holds; a resumed run gets them back now, with its step
@@ -247,15 +266,16 @@ class TrainingState:
             try:
                 part.load_state_dict(self.resume["parts"][name])
             except (KeyError, RuntimeError, ValueError, TypeError) as err:
-                where = self.recorder.run_dir.checkpoint_path if self.recorder.run_dir else "the checkpoint"
-                raise CheckpointError(f"{where} does not fit this run: its {name} cannot be restored "
-                                      f"({type(err).__name__}: {str(err).splitlines()[0][:300]}); "
-                                      "move it away to start the run afresh") from None
+                where = (self.recorder.run_dir.checkpoint_path if self.recorder.run_dir
+                         else "the checkpoint")
+                raise CheckpointError(
+                    f"{where} does not fit this run: its {name} cannot be restored "
+                    f"({type(err).__name__}: {str(err).splitlines()[0][:300]}); "
+                    "move it away to start the run afresh") from None
         set_rng_states(self.resume["rng"], self.rng)
         self.step = self.resume["step"]
 
-    # -- the environment
-    # --------------------------------------------------------------------
+    # -- the environment ---------------------------------------------------------------
     def reset_env(self) -> np.ndarray:
         """A new training episode (its start state drawn from the loop's stream)."""
         return self.env.reset(seed=episode_seed(self.rng))[0]
@@ -283,8 +303,7 @@ class TrainingState:
         check_env_output(next_obs, reward, self.step, self.recorder)
         return next_obs, reward, terminated, truncated
 
-    # -- learning, evaluation and checkpoints
-    # ----------------------------------------------
+    # -- learning, evaluation and checkpoints ------------------------------------------
     def check(self, losses: dict[str, torch.Tensor]) -> None:
         """Stop the run if a loss is NaN or infinite (and log the losses)."""
         check_finite(losses, self.step, self.recorder)
@@ -319,15 +338,21 @@ class TrainingState:
         self.checkpoint()
 
 
-def check_env_output(obs: np.ndarray, reward: float, step: int, recorder: Recorder) -> None:
+def check_env_output(obs: np.ndarray, reward: float, step: int,
+                     recorder: Recorder) -> None:
     """Stop the run with NonFiniteEnvError at the step where the env returned a NaN or
     infinity."""
     if np.isfinite(reward) and np.all(np.isfinite(obs)):
         return
-    what = f"reward {reward}" if not np.isfinite(reward) else "observation with " + ", ".join(
-        f"{v}" for v in sorted({str(x) for x in np.asarray(obs)[~np.isfinite(obs)]}))
-    where = f"; the last good checkpoint is kept in {recorder.run_dir.path}" if recorder.run_dir else ""
-    raise NonFiniteEnvError(f"the environment returned a non-finite {what} at environment step {step}; the run stopped{where}", step)
+    if not np.isfinite(reward):
+        what = f"reward {reward}"
+    else:
+        values = sorted({str(x) for x in np.asarray(obs)[~np.isfinite(obs)]})
+        what = "observation with " + ", ".join(f"{v}" for v in values)
+    where = (f"; the last good checkpoint is kept in {recorder.run_dir.path}"
+             if recorder.run_dir else "")
+    raise NonFiniteEnvError(f"the environment returned a non-finite {what} at "
+                            f"environment step {step}; the run stopped{where}", step)
 
 
 def deterministic(agent) -> Callable[[np.ndarray], np.ndarray]:

@@ -281,13 +281,12 @@ def sweep(
     return ordered
 
 
-# -- one run, in whatever process executes it
-# -----------------------------------------------
+# -- one run, in whatever process executes it ------------------------------------------
 
 
 def execute(spec: RunSpec) -> Outcome:
-    """Train one run in this process with one torch thread; every error becomes a failed
-    Outcome."""
+    """Train one run in this process with one torch thread; every error becomes
+    a failed Outcome."""
     import torch
 
     from .training import train
@@ -337,8 +336,8 @@ def local_worker(spec: RunSpec, log_path: str, results) -> None:
 def run_local(
     specs: list[RunSpec], jobs: int, address: str | None, report
 ) -> list[Outcome]:
-    """At most ``jobs`` fresh processes at a time; a worker that dies without a word is
-    a failed run."""
+    """At most ``jobs`` fresh processes at a time; a worker that dies without a word
+    is a failed run."""
     # a fresh interpreter: no inherited threads or torch state
     context = multiprocessing.get_context("spawn")
     results = context.Queue()

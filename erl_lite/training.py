@@ -129,8 +129,7 @@ class Run:
     generations: pd.DataFrame | None = None
 
 
-# -- configuration
-# ------------------------------------------------------------------------
+# -- configuration ---------------------------------------------------------------------
 
 
 def config_fields(config_cls: type) -> dict[str, Any]:
@@ -315,8 +314,7 @@ def check_label(label: str | None) -> None:
         )
 
 
-# -- the public entry point
-# -----------------------------------------------------------------
+# -- the public entry point ------------------------------------------------------------
 
 
 def make_agent(algo: str, agent_config, env: gym.Env, seed: int):

@@ -108,8 +108,7 @@ class SAC(CheckpointMixin):
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
-        """A sample a ~ pi(.|s) when exploring, the deterministic tanh(mean)
-        otherwise."""
+        """A sample a ~ pi(.|s) when exploring, else the deterministic tanh(mean)."""
         obs_t = to_tensor(obs)
         if explore:
             return self.actor(obs_t)[0].numpy()

@@ -129,8 +129,8 @@ class TD3(CheckpointMixin):
         return losses
 
     def update_critic(self, batch: Batch) -> torch.Tensor:
-        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2; returns the
-        loss."""
+        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2.
+        Returns the loss."""
         y = self.target(batch)
         q = self.critic(batch.obs, batch.action)
         critic_loss = ((q - y) ** 2).mean(dim=1).sum()
@@ -154,8 +154,8 @@ class TD3(CheckpointMixin):
         polyak_update(self.target_params, self.online_params, self.config.tau)
 
     def load_actor(self, flat_params: np.ndarray) -> None:
-        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta, fresh actor
-        optimiser."""
+        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta,
+        a fresh actor optimiser."""
         set_flat_params(self.actor, flat_params)
         self.target_actor.load_state_dict(self.actor.state_dict())
         self.actor_optimizer = adam(self.actor.parameters(), self.config.actor_lr)

@@ -207,9 +207,9 @@ def erl_loop(erl: ERL, run: TrainingState) -> pd.DataFrame:
     act = deterministic(erl)
 
     def episode(learn: bool) -> tuple[float, int]:
-        """One episode of the agent's current actor with training-mode actions, into the
-        buffer; with ``learn``, gradient updates after every step. Returns (return,
-        length)."""
+        """One episode of the agent's current actor with training-mode actions, into
+        the buffer; with ``learn``, gradient updates after every step.
+        Returns (return, length)."""
         obs = run.reset_env()
         total, length, done = 0.0, 0, False
         while not done:
