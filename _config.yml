@@ -35,6 +35,8 @@ sphinx:
     # MathJax from the repository, not from a CDN: the formulas render offline (SVG, fonts included)
     html_static_path: ["_static"]
     mathjax_path: mathjax/tex-svg-full.js
+    # the library's listings (erl.show_source) in a smaller monospace size: 88 columns fit
+    html_css_files: [listings.css]
 
 html:
   use_repository_button: false   # turned on once the repository has a public address
