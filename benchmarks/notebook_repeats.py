@@ -1,22 +1,26 @@
-"""Execute the book's chapters again and again, as the build and the tests do, to catch stalls.
+"""Execute the book's chapters again and again, as the build and the tests do, to catch
+stalls.
 
-Each notebook is executed REPEATS times in a fresh kernel, through the same code the tools use:
-``--mode nbmake`` through nbmake's ``NotebookRun`` (what ``pytest --nbmake`` runs), ``--mode mystnb``
-through jupyter-cache's ``single_nb_execution`` (what ``jupyter-book build`` runs, in the
-notebook's folder). The wall time of each execution goes to a CSV file and a summary table
-(min / median / max per notebook) is printed at the end. An execution that takes longer than
-``--stall`` seconds is a stall: py-spy dumps of this process, of the kernel and of the kernel's
-children are written next to the CSV (``stall-*.txt``), with nbclient's debug log of that run.
+Each notebook is executed REPEATS times in a fresh kernel, through the same code the
+tools use: ``--mode nbmake`` through nbmake's ``NotebookRun`` (what ``pytest --nbmake``
+runs), ``--mode mystnb`` through jupyter-cache's ``single_nb_execution`` (what
+``jupyter-book build`` runs, in the notebook's folder). The wall time of each execution
+goes to a CSV file and a summary table (min / median / max per notebook) is printed at
+the end. An execution that takes longer than ``--stall`` seconds is a stall: py-spy
+dumps of this process, of the kernel and of the kernel's children are written next to
+the CSV (``stall-*.txt``), with nbclient's debug log of that run.
 
-    ERL_LITE_SCALE=smoke python benchmarks/notebook_repeats.py [NOTEBOOK ...] [--repeats 20]
-        [--mode nbmake|mystnb|both|alternate] [--timeout 300] [--stall 120] [--out /tmp/notebook-repeats]
-        [--fresh-runs runs/book-smoke] [--no-fix]
+    ERL_LITE_SCALE=smoke python benchmarks/notebook_repeats.py [NOTEBOOK ...]
+        [--repeats 20] [--mode nbmake|mystnb|both|alternate] [--timeout 300]
+        [--stall 120] [--out /tmp/notebook-repeats] [--fresh-runs runs/book-smoke]
+        [--no-fix]
 
-Without NOTEBOOK arguments: every chapter of book/ that uses ipywidgets. ``--mode alternate``
-executes round 0 through nbmake, round 1 through jupyter-cache, and so on. ``--fresh-runs DIR``
-deletes DIR (the chapters' shared run directories) before each round, so that every round trains
-(and starts the worker processes of chapters 5 and 9) as a first build does. The runner applies
-erl_lite.widgets.install(), as the tests and the build do; ``--no-fix`` measures without it.
+Without NOTEBOOK arguments: every chapter of book/ that uses ipywidgets. ``--mode
+alternate`` executes round 0 through nbmake, round 1 through jupyter-cache, and so on.
+``--fresh-runs DIR`` deletes DIR (the chapters' shared run directories) before each
+round, so that every round trains (and starts the worker processes of chapters 5 and 9)
+as a first build does. The runner applies erl_lite.widgets.install(), as the tests and
+the build do; ``--no-fix`` measures without it.
 """
 
 from __future__ import annotations
@@ -37,11 +41,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def widget_notebooks() -> list[Path]:
-    return sorted(p for p in (ROOT / "book").glob("*.ipynb") if "ipywidgets" in p.read_text())
+    return sorted(
+        p for p in (ROOT / "book").glob("*.ipynb") if "ipywidgets" in p.read_text()
+    )
 
 
 def dump_stacks(reason: str, out: Path) -> None:
-    """py-spy dumps of this process and of all its descendants (the kernel and its workers)."""
+    """py-spy dumps of this process and of all its descendants (the kernel and its
+    workers)."""
     import psutil
 
     me = psutil.Process()
@@ -55,14 +62,20 @@ def dump_stacks(reason: str, out: Path) -> None:
             continue
         lines.append(f"\n## pid {proc.pid} ({status}): {cmd}")
         if py_spy:
-            result = subprocess.run([py_spy, "dump", "--pid", str(proc.pid)], capture_output=True, text=True, timeout=60)
+            result = subprocess.run(
+                [py_spy, "dump", "--pid", str(proc.pid)],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
             lines.append(result.stdout + result.stderr)
     out.write_text("\n".join(lines))
     print(f"    stacks written to {out}", flush=True)
 
 
 class Watchdog:
-    """Dumps the stacks once if the execution in progress runs past ``stall`` seconds."""
+    """Dumps the stacks once if the execution in progress runs past ``stall``
+    seconds."""
 
     def __init__(self, stall: float, out: Path):
         self.stall, self.out = stall, out
@@ -92,7 +105,8 @@ class Truncating(logging.Formatter):
 
 
 def execute(path: Path, mode: str, timeout: int):
-    """One execution, the way the tool of ``mode`` does it; returns (error or None, notebook)."""
+    """One execution, the way the tool of ``mode`` does it; returns (error or None,
+    notebook)."""
     import nbformat
 
     if mode == "nbmake":
@@ -103,7 +117,14 @@ def execute(path: Path, mode: str, timeout: int):
     from jupyter_cache.executors.utils import single_nb_execution
 
     nb = nbformat.read(str(path), as_version=4)
-    result = single_nb_execution(nb, cwd=str(path.parent), allow_errors=False, timeout=timeout, meta_override=True, record_timing=True)
+    result = single_nb_execution(
+        nb,
+        cwd=str(path.parent),
+        allow_errors=False,
+        timeout=timeout,
+        meta_override=True,
+        record_timing=True,
+    )
     return (None if result.err is None else repr(result.err)), nb
 
 
@@ -114,14 +135,18 @@ def _stamp(text: str):
 
 
 def cell_times(nb) -> tuple[str, float]:
-    """The slowest cell (kernel time) and the longest client lag: from the kernel's reply to one
-    cell to its start of the next, which is a few milliseconds unless the client missed the reply."""
+    """The slowest cell (kernel time) and the longest client lag: from the kernel's
+    reply to one cell to its start of the next, which is a few milliseconds unless the
+    client missed the reply."""
     slowest, lag, previous_reply = (0.0, -1), 0.0, None
     for i, cell in enumerate(nb.cells):
         t = cell.get("metadata", {}).get("execution", {})
         if "iopub.execute_input" not in t or "shell.execute_reply" not in t:
             continue
-        start, reply = _stamp(t["iopub.execute_input"]), _stamp(t["shell.execute_reply"])
+        start, reply = (
+            _stamp(t["iopub.execute_input"]),
+            _stamp(t["shell.execute_reply"]),
+        )
         slowest = max(slowest, ((reply - start).total_seconds(), i))
         if previous_reply is not None:
             lag = max(lag, (start - previous_reply).total_seconds())
@@ -133,13 +158,26 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("notebooks", nargs="*", type=Path)
     parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--mode", choices=["nbmake", "mystnb", "both", "alternate"], default="both")
+    parser.add_argument(
+        "--mode", choices=["nbmake", "mystnb", "both", "alternate"], default="both"
+    )
     parser.add_argument("--timeout", type=int, default=300, help="per-cell timeout (s)")
-    parser.add_argument("--stall", type=float, default=120, help="dump stacks after this many seconds of one execution")
+    parser.add_argument(
+        "--stall",
+        type=float,
+        default=120,
+        help="dump stacks after this many seconds of one execution",
+    )
     parser.add_argument("--out", type=Path, default=Path("/tmp/notebook-repeats"))
-    parser.add_argument("--order", choices=["round-robin", "blocks"], default="round-robin")
-    parser.add_argument("--fresh-runs", type=Path, help="delete this directory before each round")
-    parser.add_argument("--no-fix", action="store_true", help="without erl_lite.widgets.install()")
+    parser.add_argument(
+        "--order", choices=["round-robin", "blocks"], default="round-robin"
+    )
+    parser.add_argument(
+        "--fresh-runs", type=Path, help="delete this directory before each round"
+    )
+    parser.add_argument(
+        "--no-fix", action="store_true", help="without erl_lite.widgets.install()"
+    )
     args = parser.parse_args()
     if not args.no_fix:
         from erl_lite import widgets
@@ -148,16 +186,25 @@ def main() -> int:
     os.environ.setdefault("ERL_LITE_SCALE", "smoke")
     os.environ.setdefault("MUJOCO_GL", "egl")
     notebooks = [p.resolve() for p in args.notebooks] or widget_notebooks()
-    modes = {"both": ["nbmake", "mystnb"], "alternate": ["nbmake", "mystnb"]}.get(args.mode, [args.mode])
+    modes = {"both": ["nbmake", "mystnb"], "alternate": ["nbmake", "mystnb"]}.get(
+        args.mode, [args.mode]
+    )
     args.out.mkdir(parents=True, exist_ok=True)
 
     log = logging.getLogger("traitlets")  # nbclient's logger
     log.setLevel(logging.DEBUG)
     log.propagate = False
-    runs = [(r, p) for r in range(args.repeats) for p in notebooks] if args.order == "round-robin" else \
-        [(r, p) for p in notebooks for r in range(args.repeats)]
+    runs = (
+        [(r, p) for r in range(args.repeats) for p in notebooks]
+        if args.order == "round-robin"
+        else [(r, p) for p in notebooks for r in range(args.repeats)]
+    )
     times: dict[tuple[str, str], list[float]] = {}
-    print(f"{len(runs)} executions at the {os.environ['ERL_LITE_SCALE']} scale, fix {'off' if args.no_fix else 'on'}", flush=True)
+    print(
+        f"{len(runs)} executions at the {os.environ['ERL_LITE_SCALE']} scale, fix "
+        f"{'off' if args.no_fix else 'on'}",
+        flush=True,
+    )
     failures = stalls = 0
     lags: list[float] = []
     with open(args.out / "times.csv", "a", newline="") as f:
@@ -169,7 +216,9 @@ def main() -> int:
                 tag = f"{path.stem}-{mode}-{repeat}"
                 debug_log = args.out / "last-debug.log"
                 handler = logging.FileHandler(debug_log, mode="w")
-                handler.setFormatter(Truncating("%(asctime)s %(levelname)s %(message)s"))
+                handler.setFormatter(
+                    Truncating("%(asctime)s %(levelname)s %(message)s")
+                )
                 log.addHandler(handler)
                 start = time.perf_counter()
                 with Watchdog(args.stall, args.out / f"stall-{tag}.txt") as dog:
@@ -184,20 +233,44 @@ def main() -> int:
                 times.setdefault((path.stem, mode), []).append(wall)
                 slowest, lag = cell_times(nb)
                 lags.append(lag)
-                writer.writerow([time.strftime("%Y-%m-%dT%H:%M:%S"), path.name, mode, repeat, f"{wall:.2f}", f"{lag:.3f}", slowest, error or "ok"])
+                writer.writerow(
+                    [
+                        time.strftime("%Y-%m-%dT%H:%M:%S"),
+                        path.name,
+                        mode,
+                        repeat,
+                        f"{wall:.2f}",
+                        f"{lag:.3f}",
+                        slowest,
+                        error or "ok",
+                    ]
+                )
                 f.flush()
-                print(f"{tag}: {wall:6.1f} s  slowest {slowest}  client lag {lag:.3f} s  {error or 'ok'}", flush=True)
+                print(
+                    f"{tag}: {wall:6.1f} s  slowest {slowest}  client lag {lag:.3f} s  "
+                    f"{error or 'ok'}",
+                    flush=True,
+                )
 
-    print(f"\n{os.environ['ERL_LITE_SCALE']} scale, {args.repeats} executions each, {failures} failed, {stalls} past {args.stall:.0f} s; "
-          f"longest client lag {max(lags, default=0):.3f} s\n")
+    print(
+        f"\n{os.environ['ERL_LITE_SCALE']} scale, {args.repeats} executions each, "
+        f"{failures} failed, {stalls} past {args.stall:.0f} s; longest client lag "
+        f"{max(lags, default=0):.3f} s\n"
+    )
     if args.mode == "alternate":  # one row per notebook, both tools together
         merged: dict[tuple[str, str], list[float]] = {}
         for (name, _), values in times.items():
             merged.setdefault((name, "nbmake+mystnb"), []).extend(values)
         times = merged
-    print("| notebook | mode | n | min (s) | median (s) | max (s) |\n|---|---|---|---|---|---|")
+    print(
+        "| notebook | mode | n | min (s) | median (s) | max (s) "
+        "|\n|---|---|---|---|---|---|"
+    )
     for (name, mode), values in times.items():
-        print(f"| {name} | {mode} | {len(values)} | {min(values):.1f} | {statistics.median(values):.1f} | {max(values):.1f} |")
+        print(
+            f"| {name} | {mode} | {len(values)} | {min(values):.1f} | "
+            f"{statistics.median(values):.1f} | {max(values):.1f} |"
+        )
     return 1 if failures or stalls else 0
 
 

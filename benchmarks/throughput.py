@@ -1,12 +1,14 @@
-"""Training throughput of erl_lite's TD3 and SAC against Stable-Baselines3, in one process.
+"""Training throughput of erl_lite's TD3 and SAC against Stable-Baselines3, in one
+process.
 
 Both libraries train on HalfCheetah-v5 with 256x256 networks, batch 256 and one gradient
-step per environment step, after the same random warm-up. A timing wrapper around the env
-measures the training phase only (from the first step after the warm-up to the last step),
-identically for both. Runs alternate between the libraries; the median of the rounds is
-reported.
+step per environment step, after the same random warm-up. A timing wrapper around the
+env measures the training phase only (from the first step after the warm-up to the last
+step), identically for both. Runs alternate between the libraries; the median of the
+rounds is reported.
 
-    python benchmarks/throughput.py [--steps 3000] [--warmup 1000] [--rounds 3] [--threads 2]
+    python benchmarks/throughput.py [--steps 3000] [--warmup 1000] [--rounds 3] \
+        [--threads 2]
 """
 
 from __future__ import annotations
@@ -50,8 +52,19 @@ def erl_lite_rate(algo: str, env_id: str, steps: int, warmup: int) -> float:
         made.append(Timed(gym.make(env_id), warmup))
         return made[-1]
 
-    erl.train(algo, timed_env, steps=warmup + steps, seed=0, progress=False, start_steps=warmup,
-              hidden_sizes=(256, 256), batch_size=256, updates_per_step=1, eval_every=10**9, eval_episodes=1)
+    erl.train(
+        algo,
+        timed_env,
+        steps=warmup + steps,
+        seed=0,
+        progress=False,
+        start_steps=warmup,
+        hidden_sizes=(256, 256),
+        batch_size=256,
+        updates_per_step=1,
+        eval_every=10**9,
+        eval_episodes=1,
+    )
     return made[0].rate()  # the first env made is the training env
 
 
@@ -62,10 +75,23 @@ def sb3_rate(algo: str, env_id: str, steps: int, warmup: int) -> float:
 
     env = Timed(gym.make(env_id), warmup)
     act_dim = env.action_space.shape[0]
-    kwargs = dict(policy_kwargs=dict(net_arch=[256, 256]), batch_size=256, learning_starts=warmup,
-                  train_freq=1, gradient_steps=1, seed=0, verbose=0, device="cpu")
+    kwargs = dict(
+        policy_kwargs=dict(net_arch=[256, 256]),
+        batch_size=256,
+        learning_starts=warmup,
+        train_freq=1,
+        gradient_steps=1,
+        seed=0,
+        verbose=0,
+        device="cpu",
+    )
     if algo == "td3":
-        model = TD3("MlpPolicy", env, action_noise=NormalActionNoise(np.zeros(act_dim), 0.1 * np.ones(act_dim)), **kwargs)
+        model = TD3(
+            "MlpPolicy",
+            env,
+            action_noise=NormalActionNoise(np.zeros(act_dim), 0.1 * np.ones(act_dim)),
+            **kwargs,
+        )
     else:
         model = SAC("MlpPolicy", env, **kwargs)
     model.learn(warmup + steps)
@@ -75,14 +101,23 @@ def sb3_rate(algo: str, env_id: str, steps: int, warmup: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="HalfCheetah-v5")
-    parser.add_argument("--steps", type=int, default=3000, help="timed training steps per run")
-    parser.add_argument("--warmup", type=int, default=1000, help="random steps before training (not timed)")
+    parser.add_argument(
+        "--steps", type=int, default=3000, help="timed training steps per run"
+    )
+    parser.add_argument(
+        "--warmup",
+        type=int,
+        default=1000,
+        help="random steps before training (not timed)",
+    )
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"{args.env}, {args.steps} timed steps after {args.warmup} random ones, {args.rounds} rounds, "
-          f"{args.threads} torch threads, torch {torch.__version__}")
+    print(
+        f"{args.env}, {args.steps} timed steps after {args.warmup} random ones, "
+        f"{args.rounds} rounds, {args.threads} torch threads, torch {torch.__version__}"
+    )
     print(f"{'algo':<5} {'erl_lite steps/s':>17} {'SB3 steps/s':>12} {'ratio':>6}")
     for algo in ("td3", "sac"):
         ours, theirs = [], []
@@ -90,7 +125,11 @@ def main() -> None:
             ours.append(erl_lite_rate(algo, args.env, args.steps, args.warmup))
             theirs.append(sb3_rate(algo, args.env, args.steps, args.warmup))
         a, b = statistics.median(ours), statistics.median(theirs)
-        print(f"{algo:<5} {a:>17.1f} {b:>12.1f} {a / b:>6.2f}   (rounds: {', '.join(f'{x:.0f}' for x in ours)} vs {', '.join(f'{x:.0f}' for x in theirs)})")
+        print(
+            f"{algo:<5} {a:>17.1f} {b:>12.1f} {a / b:>6.2f}   (rounds: "
+            f"{', '.join(f'{x:.0f}' for x in ours)} vs "
+            f"{', '.join(f'{x:.0f}' for x in theirs)})"
+        )
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """The book: it builds at the smoke scale with warnings as errors, and every built page
-passes a look in a headless browser (Debian's chromium): no formula, code block or figure is
-wider than the text column at a 1280 px wide window, and no visible cell is plumbing."""
+passes a look in a headless browser (Debian's chromium): no formula, code block or
+figure is wider than the text column at a 1280 px wide window, and no visible cell is
+plumbing."""
 
 import ast
 import json
@@ -16,7 +17,13 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver") or next(
-    (p for p in ["/usr/bin/chromedriver", "/usr/lib/chromium/chromedriver"] if Path(p).exists()), None)
+    (
+        p
+        for p in ["/usr/bin/chromedriver", "/usr/lib/chromium/chromedriver"]
+        if Path(p).exists()
+    ),
+    None,
+)
 WINDOW = (1280, 900)
 TOLERANCE = 3  # px an element may stick out of the text column (rounding, borders)
 
@@ -31,13 +38,26 @@ def toc_files() -> list[str]:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> Path:
-    if os.environ.get("ERL_LITE_BOOK_BUILD"):  # measure a build you made (its _build directory)
+    # measure a build you made (its _build directory)
+    if os.environ.get("ERL_LITE_BOOK_BUILD"):
         return Path(os.environ["ERL_LITE_BOOK_BUILD"])
     out = tmp_path_factory.mktemp("book")
     env = {**os.environ, "ERL_LITE_SCALE": "smoke", "MUJOCO_GL": "egl"}
     result = subprocess.run(
-        [shutil.which("jupyter-book") or "jupyter-book", "build", str(ROOT), "--path-output", str(out), "-W", "-n", "--keep-going"],
-        capture_output=True, text=True, env=env, timeout=1800,
+        [
+            shutil.which("jupyter-book") or "jupyter-book",
+            "build",
+            str(ROOT),
+            "--path-output",
+            str(out),
+            "-W",
+            "-n",
+            "--keep-going",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=1800,
     )
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
     return out / "_build"
@@ -49,53 +69,97 @@ def test_every_toc_entry_is_a_built_page(built):
 
 
 def test_widgets_leave_a_static_figure(built):
-    """A cell that shows a widget must come after (or hold) a figure of the default values."""
+    """A cell that shows a widget must come after (or hold) a figure of the default
+    values."""
     for notebook in (built / "jupyter_execute").rglob("*.ipynb"):
-        cells = [c for c in json.loads(notebook.read_text())["cells"] if c["cell_type"] == "code"]
+        cells = [
+            c
+            for c in json.loads(notebook.read_text())["cells"]
+            if c["cell_type"] == "code"
+        ]
         seen_image = False
         for cell in cells:
             kinds = {k for out in cell.get("outputs", []) for k in out.get("data", {})}
             seen_image = seen_image or "image/png" in kinds
             if "application/vnd.jupyter.widget-view+json" in kinds:
-                assert seen_image, f"{notebook.name}: a widget with no static figure before it"
+                assert seen_image, (
+                    f"{notebook.name}: a widget with no static figure before it"
+                )
 
 
 def dump_dom(page: Path) -> str:
     result = subprocess.run(
-        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         f"--user-data-dir={page.parent / '.chromium'}", "--virtual-time-budget=3000", "--dump-dom", page.as_uri()],
-        capture_output=True, text=True, timeout=120,
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={page.parent / '.chromium'}",
+            "--virtual-time-budget=3000",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     return result.stdout
 
 
-@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="chromium is not installed (CI installs it)")
+@pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("CI"),
+    reason="chromium is not installed (CI installs it)",
+)
 def test_pages_in_a_browser(built):
-    assert CHROMIUM is not None, "chromium is missing: .ci/run installs Debian's chromium"
+    assert CHROMIUM is not None, (
+        "chromium is missing: .ci/run installs Debian's chromium"
+    )
     for file in toc_files():
         dom = dump_dom(built / "html" / f"{file}.html")
         assert "<h1" in dom, f"{file}: no title"
-        assert "Traceback (most recent call last)" not in dom, f"{file}: a Python traceback on the page"
-        assert not re.search(r'class="[^"]*\boutput (stderr|traceback)\b', dom), f"{file}: error output on the page"
+        assert "Traceback (most recent call last)" not in dom, (
+            f"{file}: a Python traceback on the page"
+        )
+        assert not re.search(r'class="[^"]*\boutput (stderr|traceback)\b', dom), (
+            f"{file}: error output on the page"
+        )
         html = (built / "html" / f"{file}.html").read_text()
-        if 'class="math' in html:  # formulas are typeset by the vendored MathJax, offline
-            assert "_static/mathjax/tex-svg-full.js" in html, f"{file}: MathJax is not the vendored one"
-            assert not re.search(r'src="https?://[^"]*mathjax', html, re.I), f"{file}: MathJax from a CDN"
+        # formulas are typeset by the vendored MathJax, offline
+        if 'class="math' in html:
+            assert "_static/mathjax/tex-svg-full.js" in html, (
+                f"{file}: MathJax is not the vendored one"
+            )
+            assert not re.search(r'src="https?://[^"]*mathjax', html, re.I), (
+                f"{file}: MathJax from a CDN"
+            )
             assert "<mjx-container" in dom, f"{file}: formulas not typeset"
-            assert not re.search(r'<g[^>]*data-mml-node="merror"', dom), f"{file}: a TeX error in a formula"
-        if (ROOT / f"{file}.ipynb").exists() and Path(file).name[:2].isdigit():  # a chapter: at least one figure
-            assert re.search(r'<img[^>]+src="[^"]*\.png"', dom), f"{file}: a chapter without a figure"
+            assert not re.search(r'<g[^>]*data-mml-node="merror"', dom), (
+                f"{file}: a TeX error in a formula"
+            )
+        # a chapter: at least one figure
+        if (ROOT / f"{file}.ipynb").exists() and Path(file).name[:2].isdigit():
+            assert re.search(r'<img[^>]+src="[^"]*\.png"', dom), (
+                f"{file}: a chapter without a figure"
+            )
 
 
-# ---- measured in a real browser (selenium driving Debian's chromium and chromedriver) ----
+# ---- measured in a real browser (selenium driving Debian's chromium and chromedriver)
+# ----
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
     if CHROMIUM is None or CHROMEDRIVER is None:
         if os.environ.get("CI"):
-            pytest.fail("chromium or chromedriver is missing: .ci/run installs Debian's chromium and chromium-driver")
+            pytest.fail(
+                "chromium or chromedriver is missing: .ci/run installs Debian's "
+                "chromium and chromium-driver"
+            )
         pytest.skip("chromium or chromedriver is not installed (CI installs them)")
     if os.environ.get("CI"):
         from selenium import webdriver  # requirements.txt pins it
@@ -106,10 +170,18 @@ def browser(tmp_path_factory):
 
     options = Options()
     options.binary_location = CHROMIUM
-    for flag in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--disable-quic", "--no-first-run",
-                 f"--window-size={WINDOW[0]},{WINDOW[1]}",
-                 f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}"]:
+    for flag in [
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-quic",
+        "--no-first-run",
+        f"--window-size={WINDOW[0]},{WINDOW[1]}",
+        f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}",
+    ]:
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     driver.set_script_timeout(60)
@@ -123,14 +195,15 @@ const done = arguments[arguments.length - 1], start = Date.now();
 (function wait() {
   if (!document.querySelector('.math')) return done('no formulas');
   if (window.MathJax && MathJax.startup && MathJax.startup.promise)
-    return MathJax.startup.promise.then(() => done('typeset'), (e) => done('MathJax failed: ' + e));
+    return MathJax.startup.promise.then(
+      () => done('typeset'), (e) => done('MathJax failed: ' + e));
   if (Date.now() - start > 30000) return done('MathJax did not start');
   setTimeout(wait, 50);
 })();
 """
 
-# Everything measured on one page. Toggles (hide-input) are opened first: what a reader can
-# unfold must fit too. The column is the content box of the main article.
+# Everything measured on one page. Toggles (hide-input) are opened first: what a reader
+# can unfold must fit too. The column is the content box of the main article.
 MEASURE = """
 const folded = (e) => !!e.closest('details:not([open])');
 const first = document.querySelector('article.bd-article div.cell');
@@ -140,27 +213,32 @@ const firstCell = first ? {
   textBefore: [...document.querySelectorAll('article.bd-article p')].some(
     (p) => p.compareDocumentPosition(first) & Node.DOCUMENT_POSITION_FOLLOWING),
 } : null;
-const visibleInputs = [...document.querySelectorAll('article.bd-article div.cell .cell_input')]
+const visibleInputs = [
+  ...document.querySelectorAll('article.bd-article div.cell .cell_input')]
   .filter((e) => !folded(e)).map((e) => (e.querySelector('pre') || e).textContent);
-// before anything is unfolded: an exercise's solution stays hidden until the reader asks
+// before anything is unfolded: an exercise's solution stays hidden until asked for
 const solutions = [...document.querySelectorAll('div.solution')].map((s) => ({
   title: (s.querySelector('.admonition-title') || s).textContent.trim().slice(0, 80),
   hidden: [...s.children].filter((c) => !c.classList.contains('admonition-title'))
     .every((c) => c.getBoundingClientRect().height === 0),
 }));
 document.querySelectorAll('details').forEach((d) => { d.open = true; });
-const main = document.querySelector('article.bd-article') || document.querySelector('main');
+const main = document.querySelector('article.bd-article')
+  || document.querySelector('main');
 const style = getComputedStyle(main), box = main.getBoundingClientRect();
-const left = box.left + parseFloat(style.paddingLeft), right = box.right - parseFloat(style.paddingRight);
+const left = box.left + parseFloat(style.paddingLeft);
+const right = box.right - parseFloat(style.paddingRight);
 const shown = (e) => e.getClientRects().length > 0;
 const tex = new Map();
 if (window.MathJax && MathJax.startup && MathJax.startup.document)
-  for (const item of MathJax.startup.document.math) tex.set(item.typesetRoot, item.math);
+  for (const item of MathJax.startup.document.math)
+    tex.set(item.typesetRoot, item.math);
 const items = [];
 for (const c of document.querySelectorAll('mjx-container[display="true"]')) {
   if (!shown(c)) continue;
   const r = (c.querySelector('svg') || c).getBoundingClientRect();
-  items.push({kind: 'formula', right: r.right, width: r.width, scroll: c.scrollWidth, client: c.clientWidth,
+  items.push({kind: 'formula', right: r.right, width: r.width,
+              scroll: c.scrollWidth, client: c.clientWidth,
               what: (tex.get(c) || c.textContent).trim().replace(/\\s+/g, ' ')});
 }
 for (const p of document.querySelectorAll('div.highlight pre, .cell_input pre')) {
@@ -170,9 +248,11 @@ for (const p of document.querySelectorAll('div.highlight pre, .cell_input pre'))
   const longest = lines.reduce((a, b) => (b.length > a.length ? b : a), '');
   // a Markdown output's python block (erl.show_source) is a listing of the library
   const output = p.closest('.cell_output');
-  const kind = p.closest('.cell_input') ? 'code cell' : output && p.closest('.highlight-python') ? 'library listing'
+  const kind = p.closest('.cell_input') ? 'code cell'
+    : output && p.closest('.highlight-python') ? 'library listing'
     : output ? 'cell output' : 'code block';
-  items.push({kind, right: r.right, width: r.width, scroll: p.scrollWidth, client: p.clientWidth,
+  items.push({kind, right: r.right, width: r.width,
+              scroll: p.scrollWidth, client: p.clientWidth,
               what: `longest line (${longest.length} characters): ${longest.trim()}`});
 }
 for (const i of document.querySelectorAll('img, div.graphviz object')) {
@@ -182,7 +262,8 @@ for (const i of document.querySelectorAll('img, div.graphviz object')) {
               what: i.getAttribute('src') || i.getAttribute('data')});
 }
 return {left, right, items, firstCell, visibleInputs, solutions,
-        pageScroll: document.documentElement.scrollWidth, viewport: document.documentElement.clientWidth};
+        pageScroll: document.documentElement.scrollWidth,
+        viewport: document.documentElement.clientWidth};
 """
 
 
@@ -207,32 +288,51 @@ def overflowing(page: dict, kinds: set[str]) -> list[str]:
         scrolls = item["scroll"] > item["client"] + TOLERANCE
         if sticks_out or scrolls:
             width = max(item["width"], item["scroll"])
-            found.append(f"{item['kind']} {width:.0f} px wide (column {column:.0f} px, right edge "
-                         f"{item['right']:.0f} vs {page['right']:.0f}): {item['what'][:160]}")
+            found.append(
+                f"{item['kind']} {width:.0f} px wide (column {column:.0f} px, right "
+                f"edge {item['right']:.0f} vs {page['right']:.0f}): "
+                f"{item['what'][:160]}"
+            )
     return found
 
 
 def test_pages_fit_the_column(measured):
-    """At 1280x900 no formula, code block, cell input or output or figure is wider than the text."""
+    """At 1280x900 no formula, code block, cell input or output or figure is wider than
+    the text."""
     problems = []
     for file, page in measured.items():
-        problems += [f"{file}: {p}" for p in overflowing(page, {"formula", "code cell", "cell output", "code block",
-                                                                 "figure"})]
+        problems += [
+            f"{file}: {p}"
+            for p in overflowing(
+                page, {"formula", "code cell", "cell output", "code block", "figure"}
+            )
+        ]
         if page["pageScroll"] > page["viewport"] + TOLERANCE:
-            problems.append(f"{file}: the page scrolls sideways ({page['pageScroll']} px > {page['viewport']} px)")
-    assert not problems, "wider than the text column at 1280 px:\n" + "\n".join(problems)
+            problems.append(
+                f"{file}: the page scrolls sideways ({page['pageScroll']} px > "
+                f"{page['viewport']} px)"
+            )
+    assert not problems, (
+        "wider than the text column at 1280 px:\n" + "\n".join(problems)
+    )
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15, item 3: erl_lite still has lines longer than the 75 characters "
-                   "a code block holds at 1280 px; remove this mark once the library is wrapped")
 def test_library_listings_fit_the_column(measured):
-    """The library's own code, as the chapters print it (erl.show_source), fits the column too."""
-    problems = [f"{file}: {p}" for file, page in measured.items() for p in overflowing(page, {"library listing"})]
-    assert not problems, "listings wider than the text column at 1280 px:\n" + "\n".join(problems)
+    """The library's own code, as the chapters print it (erl.show_source), fits the
+    column too."""
+    problems = [
+        f"{file}: {p}"
+        for file, page in measured.items()
+        for p in overflowing(page, {"library listing"})
+    ]
+    assert not problems, (
+        "listings wider than the text column at 1280 px:\n" + "\n".join(problems)
+    )
 
 
 def plumbing(code: str) -> str | None:
-    """Why a visible input cell is plumbing (only imports, or only a listing of library source), or None."""
+    """Why a visible input cell is plumbing (only imports, or only a listing of library
+    source), or None."""
     try:
         statements = ast.parse(code).body
     except SyntaxError:
@@ -243,17 +343,24 @@ def plumbing(code: str) -> str | None:
         return "a cell of imports only"
 
     def lists_source(statement):
-        names = {getattr(n.func, "attr", getattr(n.func, "id", None)) for n in ast.walk(statement)
-                 if isinstance(n, ast.Call)}
+        names = {
+            getattr(n.func, "attr", getattr(n.func, "id", None))
+            for n in ast.walk(statement)
+            if isinstance(n, ast.Call)
+        }
         return bool(names & {"show_source", "source_text", "getsource", "getmodule"})
 
-    if all(lists_source(s) or isinstance(s, ast.Import | ast.ImportFrom) for s in statements):
+    if all(
+        lists_source(s) or isinstance(s, ast.Import | ast.ImportFrom)
+        for s in statements
+    ):
         return "a cell that only shows library source (tag it remove-input)"
     return None
 
 
 def test_no_plumbing_on_the_pages(measured):
-    """A chapter opens with text, its set-up cell is folded away, and no visible cell is plumbing."""
+    """A chapter opens with text, its set-up cell is folded away, and no visible cell is
+    plumbing."""
     problems = []
     for file, page in measured.items():
         if not (ROOT / f"{file}.ipynb").exists():
@@ -261,7 +368,9 @@ def test_no_plumbing_on_the_pages(measured):
         first = page["firstCell"]
         assert first is not None, f"{file}: no code cell on the page"
         if first["inputShown"]:
-            problems.append(f"{file}: the first code cell's input is shown (tag it hide-input)")
+            problems.append(
+                f"{file}: the first code cell's input is shown (tag it hide-input)"
+            )
         if not first["textBefore"]:
             problems.append(f"{file}: the page opens with a code cell, not with text")
         for code in page["visibleInputs"]:
@@ -272,33 +381,53 @@ def test_no_plumbing_on_the_pages(measured):
 
 
 def test_chapters_use_the_public_helpers():
-    """Chapters reach library source through erl.show_source and modules by name, not inspect."""
+    """Chapters reach library source through erl.show_source and modules by name, not
+    inspect."""
     for notebook in sorted((ROOT / "book").glob("*.ipynb")):
         for cell in json.loads(notebook.read_text())["cells"]:
             source = "".join(cell["source"])
             if cell["cell_type"] != "code":
                 continue
             for banned in ("inspect.getmodule", "inspect.getsource", "import inspect"):
-                assert banned not in source, f"{notebook.name}: {banned} (use erl.show_source, from erl_lite import ...)"
+                assert banned not in source, (
+                    f"{notebook.name}: {banned} (use erl.show_source, from erl_lite "
+                    "import ...)"
+                )
             if "show_source(" in source:
                 tags = cell.get("metadata", {}).get("tags", [])
-                assert "remove-input" in tags, f"{notebook.name}: a show_source cell without the remove-input tag"
+                assert "remove-input" in tags, (
+                    f"{notebook.name}: a show_source cell without the remove-input tag"
+                )
 
 
 # ---- the form of an algorithm page (Spinning Up's: pseudocode, code, exercises) ----
 
 ALGORITHM_CHAPTERS = [
-    "book/02_policy_gradient", "book/03_deterministic_policy_gradient", "book/04_td3", "book/05_sac",
-    "book/06_cem", "book/07_cem_rl", "book/08_etd3", "book/09_cem_sac",
+    "book/02_policy_gradient",
+    "book/03_deterministic_policy_gradient",
+    "book/04_td3",
+    "book/05_sac",
+    "book/06_cem",
+    "book/07_cem_rl",
+    "book/08_etd3",
+    "book/09_cem_sac",
 ]
 #: the chapters that draw their scheme (who samples, who trains, what is shared)
-DIAGRAM_CHAPTERS = ["book/03_deterministic_policy_gradient", "book/07_cem_rl", "book/08_etd3", "book/09_cem_sac"]
+DIAGRAM_CHAPTERS = [
+    "book/03_deterministic_policy_gradient",
+    "book/07_cem_rl",
+    "book/08_etd3",
+    "book/09_cem_sac",
+]
 
 
-@pytest.mark.xfail(strict=False, reason="issue 12: the chapters are being given their form")
+@pytest.mark.xfail(
+    strict=False, reason="issue 12: the chapters are being given their form"
+)
 def test_algorithm_chapters_have_pseudocode_diagrams_and_exercises(built):
-    """Each algorithm chapter: a numbered pseudocode block (sphinx-proof), a diagram where asked
-    (Graphviz, SVG), exercises (sphinx-exercise) with a solution, one of which runs code on the page."""
+    """Each algorithm chapter: a numbered pseudocode block (sphinx-proof), a diagram
+    where asked (Graphviz, SVG), exercises (sphinx-exercise) with a solution, one of
+    which runs code on the page."""
     problems = []
     for file in ALGORITHM_CHAPTERS:
         html = (built / "html" / f"{file}.html").read_text()
@@ -311,12 +440,20 @@ def test_algorithm_chapters_have_pseudocode_diagrams_and_exercises(built):
         solutions = re.split(r'<div class="solution', html)[1:]
         if not solutions:
             problems.append(f"{file}: no solution block")
-        elif not any('class="cell' in s.split('<div class="exercise')[0] for s in solutions):
-            problems.append(f"{file}: no solution runs code on the page (a coding exercise)")
+        elif not any(
+            'class="cell' in s.split('<div class="exercise')[0] for s in solutions
+        ):
+            problems.append(
+                f"{file}: no solution runs code on the page (a coding exercise)"
+            )
     assert not problems, "\n".join(problems)
 
 
 def test_solutions_are_hidden_until_asked(measured):
-    problems = [f"{file}: solution shown before it is asked for: {s['title']}"
-                for file, page in measured.items() for s in page["solutions"] if not s["hidden"]]
+    problems = [
+        f"{file}: solution shown before it is asked for: {s['title']}"
+        for file, page in measured.items()
+        for s in page["solutions"]
+        if not s["hidden"]
+    ]
     assert not problems, "\n".join(problems)

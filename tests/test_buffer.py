@@ -22,7 +22,11 @@ def test_sample_shapes_and_dtypes():
         buffer.add(np.ones(3), np.ones(2), 1.0, np.ones(3), False)
     batch = buffer.sample(32)
     assert batch.obs.shape == (32, 3) and batch.next_obs.shape == (32, 3)
-    assert batch.action.shape == (32, 2) and batch.reward.shape == (32,) and batch.done.shape == (32,)
+    assert (
+        batch.action.shape == (32, 2)
+        and batch.reward.shape == (32,)
+        and batch.done.shape == (32,)
+    )
     assert all(t.dtype == torch.float32 for t in batch)
 
 
@@ -34,9 +38,11 @@ def test_empty_buffer_and_bad_capacity():
 
 
 def test_truncation_bootstraps_and_termination_does_not():
-    """A time-limit truncation is stored with done = 0 (the target bootstraps), a termination with 1."""
+    """A time-limit truncation is stored with done = 0 (the target bootstraps), a
+    termination with 1."""
     buffer = ReplayBuffer(obs_dim=1, act_dim=1, capacity=10, seed=0)
-    buffer.add(np.array([0.0]), np.array([0.0]), 1.0, np.array([1.0]), terminated=False)  # truncated
+    # truncated
+    buffer.add(np.array([0.0]), np.array([0.0]), 1.0, np.array([1.0]), terminated=False)
     buffer.add(np.array([0.0]), np.array([0.0]), 1.0, np.array([1.0]), terminated=True)
     assert buffer.done.tolist()[:2] == [0.0, 1.0]
 
@@ -47,7 +53,8 @@ def test_truncation_bootstraps_and_termination_does_not():
     truncated, terminated = batch.done == 0, batch.done == 1
     assert truncated.any() and terminated.any()
     assert torch.allclose(y[terminated], torch.ones(int(terminated.sum())))  # y = r
-    assert not torch.allclose(y[truncated], torch.ones(int(truncated.sum())))  # y = r + gamma Q'
+    # y = r + gamma Q'
+    assert not torch.allclose(y[truncated], torch.ones(int(truncated.sum())))
 
 
 def test_state_dict_round_trip():

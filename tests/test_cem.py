@@ -8,12 +8,22 @@ from erl_lite import SepCEM
 def test_converges_on_a_shifted_sphere_in_a_few_hundred_generations(seed):
     d = 50
     optimum = np.linspace(-5.0, 5.0, d) + 1.0
-    cem = SepCEM(np.zeros(d), sigma_init=1.0, pop_size=20, extra_var=1e-2, extra_var_decay=0.97, extra_var_limit=1e-8, seed=seed)
+    cem = SepCEM(
+        np.zeros(d),
+        sigma_init=1.0,
+        pop_size=20,
+        extra_var=1e-2,
+        extra_var_decay=0.97,
+        extra_var_limit=1e-8,
+        seed=seed,
+    )
     start = np.linalg.norm(optimum)
     while cem.generation < 400 and np.linalg.norm(cem.mean - optimum) >= 1e-3 * start:
         population = cem.ask()
         cem.tell(population, -((population - optimum) ** 2).sum(axis=1))
-    assert np.linalg.norm(cem.mean - optimum) < 1e-3 * start, f"not converged after {cem.generation} generations"
+    assert np.linalg.norm(cem.mean - optimum) < 1e-3 * start, (
+        f"not converged after {cem.generation} generations"
+    )
 
 
 def test_weights_are_those_of_the_formula():
@@ -26,7 +36,8 @@ def test_weights_are_those_of_the_formula():
 
 
 def test_one_step_closed_form_with_the_old_mean():
-    """mu' = sum w_i z_i over the best N_e; var' = sum w_i (z_i - mu)^2 + eps (old mean)."""
+    """mu' = sum w_i z_i over the best N_e; var' = sum w_i (z_i - mu)^2 + eps (old
+    mean)."""
     mean = np.array([1.0, -1.0])
     cem = SepCEM(mean, pop_size=4, extra_var=0.5)
     solutions = np.array([[0.0, 0.0], [2.0, 2.0], [4.0, -4.0], [1.0, 3.0]])
@@ -54,10 +65,13 @@ def test_a_quadratic_step_moves_the_mean_towards_the_optimum():
 
 
 def test_extra_variance_follows_its_decay():
-    cem = SepCEM(np.zeros(4), extra_var=1e-3, extra_var_limit=1e-5, extra_var_decay=0.95)
+    cem = SepCEM(
+        np.zeros(4), extra_var=1e-3, extra_var_limit=1e-5, extra_var_decay=0.95
+    )
     used = []
     for _ in range(30):
-        # every solution at the mean: the new variance is exactly the extra variance in use
+        # every solution at the mean: the new variance is exactly the extra variance in
+        # use
         cem.tell(np.zeros((10, 4)), np.arange(10.0))
         used.append(cem.var[0])
     g = np.arange(30)
@@ -73,7 +87,9 @@ def test_elitism_reinserts_the_previous_best():
     cem.tell(first, fitness)
     second = cem.ask()
     assert np.array_equal(second[-1], first[np.argmax(fitness)])
-    assert not np.array_equal(SepCEM(np.zeros(3), pop_size=6, seed=0).ask()[-1], second[-1])
+    assert not np.array_equal(
+        SepCEM(np.zeros(3), pop_size=6, seed=0).ask()[-1], second[-1]
+    )
 
 
 def test_antithetic_samples_come_in_mirrored_pairs():
@@ -119,16 +135,37 @@ def test_state_dict_round_trip():
     "call, message",
     [
         (lambda: SepCEM(np.zeros((2, 2))), "non-empty vector"),
-        (lambda: SepCEM(np.zeros(3), pop_size=1), "pop_size must be an integer of at least 2, got 1"),
-        (lambda: SepCEM(np.zeros(3), pop_size=4.5), "pop_size must be an integer of at least 2, got 4.5"),
+        (
+            lambda: SepCEM(np.zeros(3), pop_size=1),
+            "pop_size must be an integer of at least 2, got 1",
+        ),
+        (
+            lambda: SepCEM(np.zeros(3), pop_size=4.5),
+            "pop_size must be an integer of at least 2, got 4.5",
+        ),
         (lambda: SepCEM(np.array([0.0, np.nan])), "mean must be finite"),
         (lambda: SepCEM(np.zeros(3), sigma_init=np.nan), "sigma_init must be > 0"),
         (lambda: SepCEM(np.zeros(3), sigma_init=0.0), "sigma_init must be > 0"),
-        (lambda: SepCEM(np.zeros(3), pop_size=4, n_elite=5), r"n_elite must be between 1 and pop_size \(4\), got 5"),
-        (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 4)), np.zeros(10)), r"shape \(n, 3\)"),
-        (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 3)), np.zeros(9)), "10 solutions but 9 fitness"),
-        (lambda: SepCEM(np.zeros(3)).tell(np.zeros((3, 3)), np.zeros(3)), "at least n_elite = 5"),
-        (lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 3)), np.full(10, np.nan)), "finite"),
+        (
+            lambda: SepCEM(np.zeros(3), pop_size=4, n_elite=5),
+            r"n_elite must be between 1 and pop_size \(4\), got 5",
+        ),
+        (
+            lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 4)), np.zeros(10)),
+            r"shape \(n, 3\)",
+        ),
+        (
+            lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 3)), np.zeros(9)),
+            "10 solutions but 9 fitness",
+        ),
+        (
+            lambda: SepCEM(np.zeros(3)).tell(np.zeros((3, 3)), np.zeros(3)),
+            "at least n_elite = 5",
+        ),
+        (
+            lambda: SepCEM(np.zeros(3)).tell(np.zeros((10, 3)), np.full(10, np.nan)),
+            "finite",
+        ),
     ],
 )
 def test_errors(call, message):

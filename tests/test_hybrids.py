@@ -1,4 +1,5 @@
-"""The hybrids' mechanism on environments whose returns the tests control, and their contract."""
+"""The hybrids' mechanism on environments whose returns the tests control, and their
+contract."""
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +18,14 @@ TINY = dict(hidden_sizes=(8,), batch_size=8, start_steps=0, eval_episodes=1)
 
 def erl_run(algo, script, steps, **kwargs):
     factory = scripted_factory(script)
-    run = erl.train(algo, factory, steps=steps, seed=0, progress=False, **{**TINY, "pop_size": 4, "episodes_per_round": 1, **kwargs})
+    run = erl.train(
+        algo,
+        factory,
+        steps=steps,
+        seed=0,
+        progress=False,
+        **{**TINY, "pop_size": 4, "episodes_per_round": 1, **kwargs},
+    )
     return run, factory.made[0]
 
 
@@ -49,9 +57,11 @@ def test_improve_ratio_1_3_is_an_easier_bar_for_negative_fitness():
 
 
 def test_the_budget_per_actor_is_respected():
-    run, _ = erl_run("cem-sac", [1.0] * 4, steps=120, budget_per_actor=15)  # never improves after the first 4
+    # never improves after the first 4
+    run, _ = erl_run("cem-sac", [1.0] * 4, steps=120, budget_per_actor=15)
     trained = run.generations.query("origin == 'trained'")
-    # each round is 2 episodes (10 steps): after round 1, 10 < 15; after round 2, 20 >= 15
+    # each round is 2 episodes (10 steps): after round 1, 10 < 15; after round 2, 20 >=
+    # 15
     assert trained["rounds"].iloc[:2].tolist() == [2, 2]
     assert trained["env_steps"].iloc[:2].tolist() == [20, 20]
 
@@ -63,14 +73,29 @@ def test_the_budget_is_never_exceeded_and_counts_every_step(steps):
         assert env.total_steps == steps
         assert run.curve["steps"].iloc[-1] == steps
     factory = scripted_factory([])
-    run = erl.train("cem-td3", factory, steps=steps, seed=0, progress=False, **{**TINY, "pop_size": 4})
-    assert sum(e.total_steps for e in factory.made if e is not factory.made[1]) == steps  # [1] is the eval env
+    run = erl.train(
+        "cem-td3",
+        factory,
+        steps=steps,
+        seed=0,
+        progress=False,
+        **{**TINY, "pop_size": 4},
+    )
+    # [1] is the eval env
+    assert sum(e.total_steps for e in factory.made if e is not factory.made[1]) == steps
     assert run.curve["steps"].iloc[-1] == steps
 
 
 def test_cem_td3_trains_half_the_population_after_start_steps():
     factory = scripted_factory([])
-    run = erl.train("cem-td3", factory, steps=200, seed=0, progress=False, **{**TINY, "pop_size": 4, "start_steps": 30})
+    run = erl.train(
+        "cem-td3",
+        factory,
+        steps=200,
+        seed=0,
+        progress=False,
+        **{**TINY, "pop_size": 4, "start_steps": 30},
+    )
     g = run.generations
     first = g[g.generation == 1]
     assert (first["origin"] == "cem").all() and (first["gradient_steps"] == 0).all()
@@ -81,18 +106,42 @@ def test_cem_td3_trains_half_the_population_after_start_steps():
 
 
 def test_each_generation_is_one_curve_point_and_the_record_is_complete(tmp_path):
-    run = erl.train("cem-sac", PointEnv, steps=600, seed=1, out=tmp_path / "run", progress=False, **{**TINY, "pop_size": 4, "budget_per_actor": 40})
+    run = erl.train(
+        "cem-sac",
+        PointEnv,
+        steps=600,
+        seed=1,
+        out=tmp_path / "run",
+        progress=False,
+        **{**TINY, "pop_size": 4, "budget_per_actor": 40},
+    )
     g = run.generations
-    assert list(g.columns) == ["generation", "steps", "individual", "origin", "fitness", "parent_fitness",
-                               "env_steps", "gradient_steps", "rounds", "elite", "cem_var"]
+    assert list(g.columns) == [
+        "generation",
+        "steps",
+        "individual",
+        "origin",
+        "fitness",
+        "parent_fitness",
+        "env_steps",
+        "gradient_steps",
+        "rounds",
+        "elite",
+        "cem_var",
+    ]
     per_generation = g.groupby("generation")
     assert (per_generation.size().iloc[:-1] == 4).all()
     assert (per_generation["elite"].sum() == 2).all()
     assert run.curve["steps"].tolist()[1:] == per_generation["steps"].first().tolist()
     on_disk = pd.read_csv(tmp_path / "run" / "generations.csv")
-    pd.testing.assert_frame_equal(on_disk[["generation", "fitness", "elite"]], g[["generation", "fitness", "elite"]])
+    pd.testing.assert_frame_equal(
+        on_disk[["generation", "fitness", "elite"]],
+        g[["generation", "fitness", "elite"]],
+    )
     assert "eval_every" not in run.config
-    with pytest.raises(ValueError, match="unknown hyperparameter 'eval_every' for cem-sac"):
+    with pytest.raises(
+        ValueError, match="unknown hyperparameter 'eval_every' for cem-sac"
+    ):
         erl.train("cem-sac", PointEnv, steps=100, eval_every=10)
 
 
@@ -102,21 +151,44 @@ def test_resume_at_a_generation_boundary_continues_exactly(tmp_path, algo):
     if algo in ("etd3", "cem-sac"):
         kwargs.update(budget_per_actor=40, episodes_per_round=1)
     if algo == "cem":
-        kwargs = {k: v for k, v in kwargs.items() if k in ("hidden_sizes", "eval_episodes", "pop_size")}
+        kwargs = {
+            k: v
+            for k, v in kwargs.items()
+            if k in ("hidden_sizes", "eval_episodes", "pop_size")
+        }
     full = erl.train(algo, PointEnv, steps=500, seed=0, progress=False, **kwargs)
     out = tmp_path / "run"
     # stop the run part-way by a failing env, then resume it with a healthy one
-    with pytest.raises(erl.NonFiniteError):  # the env's NaN (eTD3, CEM-SAC) or the fitness it makes (CEM, CEM-TD3)
-        clock = [0]  # steps over all the envs of the run (CEM runs its population side by side)
-        erl.train(algo, lambda: PointEnv(nan_reward_at=300, clock=clock), steps=500, seed=0, out=out, progress=False, **kwargs)
-    assert rundir.load_trusted(out / "checkpoint.pt", rundir.CHECKPOINT_FORMAT)["step"] < 300
-    resumed = erl.train(algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs)
+    # the env's NaN (eTD3, CEM-SAC) or the fitness it makes (CEM, CEM-TD3)
+    with pytest.raises(erl.NonFiniteError):
+        # steps over all the envs of the run (CEM runs its population side by side)
+        clock = [0]
+        erl.train(
+            algo,
+            lambda: PointEnv(nan_reward_at=300, clock=clock),
+            steps=500,
+            seed=0,
+            out=out,
+            progress=False,
+            **kwargs,
+        )
+    assert (
+        rundir.load_trusted(out / "checkpoint.pt", rundir.CHECKPOINT_FORMAT)["step"]
+        < 300
+    )
+    resumed = erl.train(
+        algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs
+    )
     cols = ["steps", "return_mean", "return_std"]
     pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
     pd.testing.assert_frame_equal(resumed.generations, full.generations)
     # a finished run is read back from its directory, the per-generation record included
-    again = erl.train(algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs)
-    pd.testing.assert_frame_equal(again.generations, full.generations, check_dtype=False)
+    again = erl.train(
+        algo, lambda: PointEnv(), steps=500, seed=0, out=out, progress=False, **kwargs
+    )
+    pd.testing.assert_frame_equal(
+        again.generations, full.generations, check_dtype=False
+    )
     obs = np.array([0.2], dtype=np.float32)
     assert np.allclose(again.policy(obs), full.policy(obs))
 
@@ -124,10 +196,15 @@ def test_resume_at_a_generation_boundary_continues_exactly(tmp_path, algo):
 def test_parallel_and_sequential_population_evaluation_take_the_same_actions():
     torch.manual_seed(0)
     template = DeterministicActor(17, 6, (64, 64))
-    population = erl.SepCEM(get_flat_params(template), sigma_init=1e-2, pop_size=5, seed=0).ask()
+    population = erl.SepCEM(
+        get_flat_params(template), sigma_init=1e-2, pop_size=5, seed=0
+    ).ask()
     actions = {}
     for parallel in (False, True):
-        envs = [erl.make_env(lambda: gym.make("HalfCheetah-v5", max_episode_steps=100)) for _ in range(5)]
+        envs = [
+            erl.make_env(lambda: gym.make("HalfCheetah-v5", max_episode_steps=100))
+            for _ in range(5)
+        ]
         record = {i: [] for i in range(5)}
         returns, lengths, finished = population_episodes(
             template, population, envs, seeds=list(range(5)), parallel=parallel,
@@ -139,25 +216,40 @@ def test_parallel_and_sequential_population_evaluation_take_the_same_actions():
     assert np.allclose(actions[True], actions[False], atol=1e-5)
 
 
-# -- the raise of updates_per_step --------------------------------------------------------
+# -- the raise of updates_per_step
+# --------------------------------------------------------
 
 
 def test_the_raise_of_updates_per_step_is_measured_after_the_warm_up():
     from erl_lite.hybrids.erl import CEMSACConfig, updates_per_step_at
 
-    reference = CEMSACConfig(start_steps=10_000)  # the default: the reference code's schedule
+    # the default: the reference code's schedule
+    reference = CEMSACConfig(start_steps=10_000)
     # 100k steps, 10k warm-up: the raise comes at 10,000 + 0.1 * 90,000 = 19,000
-    assert [updates_per_step_at(s, reference, 100_000) for s in (10_001, 18_999, 19_000)] == [2, 2, 3]
+    assert [
+        updates_per_step_at(s, reference, 100_000) for s in (10_001, 18_999, 19_000)
+    ] == [2, 2, 3]
     all_steps = CEMSACConfig(start_steps=10_000, raise_after_warmup=False)
-    assert [updates_per_step_at(s, all_steps, 100_000) for s in (9_999, 10_000, 10_001)] == [2, 3, 3]
-    assert updates_per_step_at(1, CEMSACConfig(start_steps=0, raise_at=0.0), 100) == 3  # raise_at 0: raised from the start
+    assert [
+        updates_per_step_at(s, all_steps, 100_000) for s in (9_999, 10_000, 10_001)
+    ] == [2, 3, 3]
+    # raise_at 0: raised from the start
+    assert updates_per_step_at(1, CEMSACConfig(start_steps=0, raise_at=0.0), 100) == 3
 
 
 def test_the_hybrids_record_their_gradient_updates():
     script = [10.0, -4.0, 0.0, 10.0, 0.0, 10.5, 0.0, -4.0, 0.0, -3.9]
-    run, _ = erl_run("etd3", script, steps=len(script) * 5, updates_per_step=2, raised_updates_per_step=2)
+    run, _ = erl_run(
+        "etd3",
+        script,
+        steps=len(script) * 5,
+        updates_per_step=2,
+        raised_updates_per_step=2,
+    )
     # 4 training episodes of 5 steps, 2 updates after each step
-    assert run.curve["updates"].iloc[-1] == run.generations["gradient_steps"].sum() == 40
+    assert (
+        run.curve["updates"].iloc[-1] == run.generations["gradient_steps"].sum() == 40
+    )
     assert run.curve["length_mean"].iloc[-1] == 5.0
 
 
@@ -165,27 +257,67 @@ def test_an_old_hybrid_run_is_told_apart_by_its_schedule(tmp_path):
     import json
 
     factory = scripted_factory([1.0] * 4)
-    erl.train("cem-sac", factory, steps=20, seed=0, progress=False, out=tmp_path / "run", **{**TINY, "pop_size": 4})
+    erl.train(
+        "cem-sac",
+        factory,
+        steps=20,
+        seed=0,
+        progress=False,
+        out=tmp_path / "run",
+        **{**TINY, "pop_size": 4},
+    )
     config_path = tmp_path / "run" / "config.json"
     config = json.loads(config_path.read_text())
     del config["raise_after_warmup"]  # a run made before the schedule was a choice
     config_path.write_text(json.dumps(config))
     with pytest.raises(ValueError, match="raise_after_warmup: saved False, asked True"):
-        erl.train("cem-sac", factory, steps=20, seed=0, progress=False, out=tmp_path / "run", **{**TINY, "pop_size": 4})
-    erl.train("cem-sac", factory, steps=20, seed=0, progress=False, out=tmp_path / "run", raise_after_warmup=False, **{**TINY, "pop_size": 4})
+        erl.train(
+            "cem-sac",
+            factory,
+            steps=20,
+            seed=0,
+            progress=False,
+            out=tmp_path / "run",
+            **{**TINY, "pop_size": 4},
+        )
+    erl.train(
+        "cem-sac",
+        factory,
+        steps=20,
+        seed=0,
+        progress=False,
+        out=tmp_path / "run",
+        raise_after_warmup=False,
+        **{**TINY, "pop_size": 4},
+    )
 
 
 def test_cem_td3_counts_its_critic_updates():
-    run = erl.train("cem-td3", PointEnv, steps=200, seed=0, progress=False, **{**TINY, "pop_size": 4})
+    run = erl.train(
+        "cem-td3",
+        PointEnv,
+        steps=200,
+        seed=0,
+        progress=False,
+        **{**TINY, "pop_size": 4},
+    )
     trained = run.generations.query("origin == 'trained'")
-    # per generation: (actor_steps // (N/2)) critic steps for each of the N/2 trained actors
+    # per generation: (actor_steps // (N/2)) critic steps for each of the N/2 trained
+    # actors
     assert run.curve["updates"].iloc[-1] == sum(trained["gradient_steps"] // 2) > 0
 
 
 def test_a_committed_run_of_the_old_format_loads():
     from pathlib import Path
 
-    run = erl.load(Path(__file__).resolve().parents[1] / "results" / "hopper-v5" / "cem-sac-Hopper-v5-seed2")
-    assert run.config["raise_after_warmup"] is False and "parallel_eval" not in run.config
+    run = erl.load(
+        Path(__file__).resolve().parents[1]
+        / "results"
+        / "hopper-v5"
+        / "cem-sac-Hopper-v5-seed2"
+    )
+    assert (
+        run.config["raise_after_warmup"] is False and "parallel_eval" not in run.config
+    )
     assert run.curve["steps"].iloc[-1] == 100_000 and run.curve["updates"].isna().all()
     assert run.policy(np.zeros(11, dtype=np.float32)).shape == (3,)

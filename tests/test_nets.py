@@ -6,14 +6,28 @@ import torch
 from scipy import integrate
 
 import erl_lite as erl
-from erl_lite import DeterministicActor, GaussianActor, TwinQ, get_flat_params, polyak_update, set_flat_params
+from erl_lite import (
+    DeterministicActor,
+    GaussianActor,
+    TwinQ,
+    get_flat_params,
+    polyak_update,
+    set_flat_params,
+)
 from erl_lite.nets import tanh_gaussian_log_prob
 
 
 def density(a: float, mean: float, std: float) -> float:
-    """p(a) of a = tanh(u), u ~ N(mean, std), computed with the library's log-probability."""
+    """p(a) of a = tanh(u), u ~ N(mean, std), computed with the library's
+    log-probability."""
     u = torch.tensor([[math.atanh(a)]], dtype=torch.float64)
-    return float(tanh_gaussian_log_prob(u, torch.tensor([[mean]], dtype=torch.float64), torch.tensor([[math.log(std)]], dtype=torch.float64)).exp())
+    return float(
+        tanh_gaussian_log_prob(
+            u,
+            torch.tensor([[mean]], dtype=torch.float64),
+            torch.tensor([[math.log(std)]], dtype=torch.float64),
+        ).exp()
+    )
 
 
 @pytest.mark.parametrize("mean, std", [(0.0, 1.0), (1.5, 0.5), (-0.7, 2.0)])
@@ -31,8 +45,17 @@ def test_tanh_gaussian_log_prob_matches_a_histogram_of_samples(mean, std):
     empirical = counts / (len(samples) * np.diff(edges))
     centres = 0.5 * (edges[1:] + edges[:-1])
     # the exact bin average of the density, by numerical integration
-    expected = np.array([integrate.quad(lambda a: density(a, mean, std), lo, hi)[0] / (hi - lo) for lo, hi in zip(edges[:-1], edges[1:], strict=True)])
-    assert np.allclose(empirical, expected, rtol=0.02, atol=2e-3), (centres, empirical, expected)
+    expected = np.array(
+        [
+            integrate.quad(lambda a: density(a, mean, std), lo, hi)[0] / (hi - lo)
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True)
+        ]
+    )
+    assert np.allclose(empirical, expected, rtol=0.02, atol=2e-3), (
+        centres,
+        empirical,
+        expected,
+    )
 
 
 def test_tanh_gaussian_log_prob_is_stable_far_in_the_tails():
@@ -84,7 +107,9 @@ def test_flat_parameters_round_trip():
     set_flat_params(actor, new)
     assert np.allclose(get_flat_params(actor), new, atol=1e-6)  # float32 storage
     # the first entries are the first layer's weights, row-major
-    assert np.allclose(actor.net.layers[0].weight.detach().numpy().ravel(), new[: 3 * 8], atol=1e-6)
+    assert np.allclose(
+        actor.net.layers[0].weight.detach().numpy().ravel(), new[: 3 * 8], atol=1e-6
+    )
     with pytest.raises(ValueError, match=f"shape \\({n},\\)"):
         set_flat_params(actor, new[:-1])
 
@@ -98,7 +123,10 @@ def test_curves_over_seeds_aligns_steps_and_averages():
     b = pd.DataFrame({"steps": [0, 10], "return_mean": [3.0, 4.0]})
     summary = curves_over_seeds([a, b])
     assert summary["steps"].tolist() == [0, 10]
-    assert summary["mean"].tolist() == [2.0, 3.0] and summary["std"].tolist() == [1.0, 1.0]
+    assert summary["mean"].tolist() == [2.0, 3.0] and summary["std"].tolist() == [
+        1.0,
+        1.0,
+    ]
 
 
 def test_show_source_prints_the_librarys_code():

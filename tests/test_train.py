@@ -1,4 +1,5 @@
-"""erl.train and the run directory: the public contract, determinism, bad input, resume."""
+"""erl.train and the run directory: the public contract, determinism, bad input,
+resume."""
 
 import functools
 import json
@@ -16,49 +17,128 @@ from erl_lite.rundir import RunDirectory
 
 def read_checkpoint(path):
     """A checkpoint's state, as train reads it (its checksum checked)."""
-    return rundir.load_trusted(path, rundir.CHECKPOINT_FORMAT, accepted=rundir.OLD_CHECKPOINT_FORMATS)
+    return rundir.load_trusted(
+        path, rundir.CHECKPOINT_FORMAT, accepted=rundir.OLD_CHECKPOINT_FORMATS
+    )
 
 
-FAST = dict(hidden_sizes=(16, 16), batch_size=32, start_steps=50, eval_every=100, eval_episodes=2)
+FAST = dict(
+    hidden_sizes=(16, 16),
+    batch_size=32,
+    start_steps=50,
+    eval_every=100,
+    eval_episodes=2,
+)
 
 
 def test_run_contract():
     run = erl.train("td3", PointEnv, steps=300, seed=0, progress=False, **FAST)
-    assert list(run.curve.columns) == ["steps", "return_mean", "return_std", "length_mean", "updates", "wall_time"]
+    assert list(run.curve.columns) == [
+        "steps",
+        "return_mean",
+        "return_std",
+        "length_mean",
+        "updates",
+        "wall_time",
+    ]
     assert run.curve["steps"].tolist() == [0, 100, 200, 300]
     action = run.policy(np.zeros(1, dtype=np.float32))
     assert action.shape == (1,) and -2.0 <= action[0] <= 2.0  # the env's own bounds
     json.dumps(run.config)
-    assert run.config["batch_size"] == 32 and run.config["policy_delay"] == 2 and run.config["steps"] == 300
+    assert (
+        run.config["batch_size"] == 32
+        and run.config["policy_delay"] == 2
+        and run.config["steps"] == 300
+    )
     assert run.config["hidden_sizes"] == [16, 16]
 
 
 def test_policy_acts_in_the_envs_own_action_space():
     run = erl.train("td3", "Pendulum-v1", steps=100, seed=0, progress=False, **FAST)
-    observations = [np.array([np.cos(t), np.sin(t), 1.0], dtype=np.float32) for t in np.linspace(0, 6, 20)]
+    observations = [
+        np.array([np.cos(t), np.sin(t), 1.0], dtype=np.float32)
+        for t in np.linspace(0, 6, 20)
+    ]
     actions = np.array([run.policy(o) for o in observations])
     # Pendulum's torque is in [-2, 2]: the policy's [-1, 1] action, scaled
-    assert np.allclose(actions, 2.0 * np.array([run.policy.normalized(o) for o in observations]), atol=1e-6)
+    assert np.allclose(
+        actions,
+        2.0 * np.array([run.policy.normalized(o) for o in observations]),
+        atol=1e-6,
+    )
     mean, std = erl.evaluate(run.policy, "Pendulum-v1", episodes=2, seed=100)
     assert np.isfinite(mean) and std >= 0
     assert erl.evaluate(run.policy, "Pendulum-v1", episodes=2, seed=100) == (mean, std)
 
 
 def test_defaults_are_those_of_the_specification():
-    run = erl.train("sac", PointEnv, steps=60, seed=0, progress=False, eval_every=1000, eval_episodes=1)
+    run = erl.train(
+        "sac",
+        PointEnv,
+        steps=60,
+        seed=0,
+        progress=False,
+        eval_every=1000,
+        eval_episodes=1,
+    )
     cfg = run.config
-    assert (cfg["alpha"], cfg["autotune_alpha"], cfg["actor_lr"], cfg["critic_lr"], cfg["batch_size"]) == (0.05, False, 1e-3, 1e-3, 256)
-    assert (cfg["gamma"], cfg["tau"], cfg["hidden_sizes"], cfg["start_steps"]) == (0.99, 0.005, [256, 256], 10_000)
+    assert (
+        cfg["alpha"],
+        cfg["autotune_alpha"],
+        cfg["actor_lr"],
+        cfg["critic_lr"],
+        cfg["batch_size"],
+    ) == (0.05, False, 1e-3, 1e-3, 256)
+    assert (cfg["gamma"], cfg["tau"], cfg["hidden_sizes"], cfg["start_steps"]) == (
+        0.99,
+        0.005,
+        [256, 256],
+        10_000,
+    )
     assert (cfg["eval_every"], cfg["eval_episodes"]) == (1000, 1)
-    td3 = erl.train("td3", PointEnv, steps=10, seed=0, progress=False, eval_episodes=1).config
-    assert (td3["actor_lr"], td3["start_steps"], td3["exploration_noise"], td3["policy_noise"], td3["noise_clip"], td3["policy_delay"]) == (3e-4, 25_000, 0.1, 0.2, 0.5, 2)
+    td3 = erl.train(
+        "td3", PointEnv, steps=10, seed=0, progress=False, eval_episodes=1
+    ).config
+    assert (
+        td3["actor_lr"],
+        td3["start_steps"],
+        td3["exploration_noise"],
+        td3["policy_noise"],
+        td3["noise_clip"],
+        td3["policy_delay"],
+    ) == (3e-4, 25_000, 0.1, 0.2, 0.5, 2)
     assert td3["eval_every"] == 5000 and td3["eval_episodes"] == 1
     # a small task of the book's table brings its own short warm-up
-    pendulum = erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config
-    assert (pendulum["start_steps"], pendulum["actor_lr"], pendulum["critic_lr"]) == (500, 1e-3, 1e-3)
-    mine = erl.train("td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1, actor_lr=5e-4).config
-    assert (mine["actor_lr"], mine["critic_lr"]) == (5e-4, 1e-3)  # what the caller sets wins
-    assert erl.train("reinforce", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1).config["actor_lr"] == 1e-2
+    pendulum = erl.train(
+        "td3", "Pendulum-v1", steps=10, seed=0, progress=False, eval_episodes=1
+    ).config
+    assert (pendulum["start_steps"], pendulum["actor_lr"], pendulum["critic_lr"]) == (
+        500,
+        1e-3,
+        1e-3,
+    )
+    mine = erl.train(
+        "td3",
+        "Pendulum-v1",
+        steps=10,
+        seed=0,
+        progress=False,
+        eval_episodes=1,
+        actor_lr=5e-4,
+    ).config
+    # what the caller sets wins
+    assert (mine["actor_lr"], mine["critic_lr"]) == (5e-4, 1e-3)
+    assert (
+        erl.train(
+            "reinforce",
+            "Pendulum-v1",
+            steps=10,
+            seed=0,
+            progress=False,
+            eval_episodes=1,
+        ).config["actor_lr"]
+        == 1e-2
+    )
 
 
 @pytest.mark.parametrize("algo", ["reinforce", "ddpg", "td3", "sac"])
@@ -85,20 +165,28 @@ def test_every_step_counts_and_evaluation_is_not_counted():
     run = erl.train("td3", point_env, steps=250, seed=0, progress=False, **FAST)
     train_env, eval_env = made  # the training env is made first
     assert train_env.total_steps == 250
-    assert eval_env.total_steps == 4 * 2 * 20  # evaluations at 0, 100, 200, 250: 2 episodes of 20 steps
+    # evaluations at 0, 100, 200, 250: 2 episodes of 20 steps
+    assert eval_env.total_steps == 4 * 2 * 20
     assert run.curve["steps"].iloc[-1] == 250
     assert len(run.agent.critic_optimizer.state) > 0
 
 
-# -- bad input: a clear error, nothing on disk ---------------------------------------------
+# -- bad input: a clear error, nothing on disk
+# ---------------------------------------------
 
 
 @pytest.mark.parametrize(
     "kwargs, message",
     [
         (dict(algo="td4"), "unknown algorithm 'td4'; valid: reinforce, ddpg, td3, sac"),
-        (dict(env="Pendulum-v0"), "unknown environment id 'Pendulum-v0'. Did you mean 'Pendulum-v1'"),
-        (dict(polcy_delay=3), "unknown hyperparameter 'polcy_delay' for td3; valid: .*policy_delay"),
+        (
+            dict(env="Pendulum-v0"),
+            "unknown environment id 'Pendulum-v0'. Did you mean 'Pendulum-v1'",
+        ),
+        (
+            dict(polcy_delay=3),
+            "unknown hyperparameter 'polcy_delay' for td3; valid: .*policy_delay",
+        ),
         (dict(alpha=0.1), "unknown hyperparameter 'alpha' for td3"),
         (dict(algo="sac", alpha=0.0), r"sac: alpha must be in \(0, inf\), got 0.0"),
         (dict(gamma=2), r"gamma must be in \(0, 1\], got 2"),
@@ -106,16 +194,31 @@ def test_every_step_counts_and_evaluation_is_not_counted():
         (dict(algo="cem-sac", raise_at=5), r"raise_at must be in \[0, 1\], got 5"),
         (dict(algo="cem", pop_size=1), r"pop_size must be in \[2, inf\), got 1"),
         (dict(algo="etd3", pop_size=3), "pop_size must be even and at least 4 .*got 3"),
-        (dict(algo="cem-td3", antithetic=True, pop_size=5), "antithetic sampling needs an even pop_size, got 5"),
-        (dict(algo="cem-sac", extra_var_decay=2), r"extra_var_decay must be in \(0, 1\], got 2"),
-        (dict(algo="etd3", parallel_eval=True), "unknown hyperparameter 'parallel_eval' for etd3"),
+        (
+            dict(algo="cem-td3", antithetic=True, pop_size=5),
+            "antithetic sampling needs an even pop_size, got 5",
+        ),
+        (
+            dict(algo="cem-sac", extra_var_decay=2),
+            r"extra_var_decay must be in \(0, 1\], got 2",
+        ),
+        (
+            dict(algo="etd3", parallel_eval=True),
+            "unknown hyperparameter 'parallel_eval' for etd3",
+        ),
         (dict(steps=0), "steps must be a positive integer"),
         (dict(steps=-5), "steps must be a positive integer"),
         (dict(steps=2.5), "steps must be a positive integer"),
         (dict(batch_size="big"), "batch_size must be int"),
         (dict(batch_size=0), r"batch_size must be in \[1, inf\), got 0"),
-        (dict(hidden_sizes=(64, -1)), "hidden_sizes must be a sequence of positive integers"),
-        (dict(env=DiscreteEnv), "Discrete action space; this library handles continuous control only"),
+        (
+            dict(hidden_sizes=(64, -1)),
+            "hidden_sizes must be a sequence of positive integers",
+        ),
+        (
+            dict(env=DiscreteEnv),
+            "Discrete action space; this library handles continuous control only",
+        ),
         (dict(env=UnboundedEnv), "unbounded Box action space"),
         (dict(env=42), "env must be a Gymnasium id"),
     ],
@@ -125,14 +228,24 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, kwargs, messa
     args.update({k: kwargs.pop(k) for k in list(kwargs) if k in args})
     out = tmp_path / "run"
     with pytest.raises(ValueError, match=message):
-        erl.train(args["algo"], args["env"], steps=args["steps"], out=out, progress=False, **kwargs)
+        erl.train(
+            args["algo"],
+            args["env"],
+            steps=args["steps"],
+            out=out,
+            progress=False,
+            **kwargs,
+        )
     assert not out.exists()
 
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
     out = tmp_path / "run"
-    env = functools.partial(PointEnv, nan_reward_at=330, bad_reward=3e38)  # finite, but (Q - y)^2 overflows
-    with pytest.raises(erl.NonFiniteLossError, match=r"critic_loss became inf at environment step 33\d") as info:
+    # finite, but (Q - y)^2 overflows
+    env = functools.partial(PointEnv, nan_reward_at=330, bad_reward=3e38)
+    with pytest.raises(
+        erl.NonFiniteLossError, match=r"critic_loss became inf at environment step 33\d"
+    ) as info:
         erl.train("td3", env, steps=1000, seed=0, out=out, progress=False, **FAST)
     assert 330 <= info.value.step <= 340
     state = read_checkpoint(out / "checkpoint.pt")
@@ -142,8 +255,18 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
 
 
 def test_a_nan_from_the_env_is_reported_at_its_step(tmp_path):
-    with pytest.raises(erl.NonFiniteEnvError, match=r"non-finite reward nan at environment step 330;") as info:
-        erl.train("td3", functools.partial(PointEnv, nan_reward_at=330), steps=1000, seed=0, out=tmp_path / "run", progress=False, **FAST)
+    with pytest.raises(
+        erl.NonFiniteEnvError, match=r"non-finite reward nan at environment step 330;"
+    ) as info:
+        erl.train(
+            "td3",
+            functools.partial(PointEnv, nan_reward_at=330),
+            steps=1000,
+            seed=0,
+            out=tmp_path / "run",
+            progress=False,
+            **FAST,
+        )
     assert info.value.step == 330
     assert read_checkpoint(tmp_path / "run" / "checkpoint.pt")["step"] < 330
 
@@ -159,70 +282,147 @@ def test_a_directory_holding_another_run_is_refused(tmp_path):
 
 def test_corrupt_and_foreign_checkpoints(tmp_path):
     out = tmp_path / "run"
-    with pytest.raises(erl.NonFiniteEnvError):  # leaves a run directory with a checkpoint, no done
-        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+    # leaves a run directory with a checkpoint, no done
+    with pytest.raises(erl.NonFiniteEnvError):
+        erl.train(
+            "td3",
+            functools.partial(PointEnv, nan_reward_at=250),
+            steps=400,
+            out=out,
+            progress=False,
+            **FAST,
+        )
     checkpoint = out / "checkpoint.pt"
     good = checkpoint.read_bytes()
 
     checkpoint.write_bytes(b"not a checkpoint")
-    with pytest.raises(erl.CheckpointError, match="corrupt or was not written by erl_lite"):
-        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+    with pytest.raises(
+        erl.CheckpointError, match="corrupt or was not written by erl_lite"
+    ):
+        erl.train(
+            "td3",
+            functools.partial(PointEnv, nan_reward_at=250),
+            steps=400,
+            out=out,
+            progress=False,
+            **FAST,
+        )
     assert checkpoint.read_bytes() == b"not a checkpoint"  # nothing overwritten
 
     torch.save({"format": "someone-else", "weights": torch.zeros(3)}, checkpoint)
     with pytest.raises(erl.CheckpointError, match="not an erl_lite-checkpoint-v2 file"):
-        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+        erl.train(
+            "td3",
+            functools.partial(PointEnv, nan_reward_at=250),
+            steps=400,
+            out=out,
+            progress=False,
+            **FAST,
+        )
 
     checkpoint.write_bytes(good)
     state = read_checkpoint(checkpoint)
     state["algo"] = "sac"
     rundir.atomic_torch_save(state, checkpoint)
     with pytest.raises(erl.CheckpointError, match="checkpoint of 'sac', not of 'td3'"):
-        erl.train("td3", functools.partial(PointEnv, nan_reward_at=250), steps=400, out=out, progress=False, **FAST)
+        erl.train(
+            "td3",
+            functools.partial(PointEnv, nan_reward_at=250),
+            steps=400,
+            out=out,
+            progress=False,
+            **FAST,
+        )
 
 
 def test_resume_in_process_continues_exactly(tmp_path):
-    """Stopping at a checkpoint and resuming gives the uninterrupted run's curve, row for row."""
-    full = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, progress=False, **FAST)
+    """Stopping at a checkpoint and resuming gives the uninterrupted run's curve, row
+    for row."""
+    full = erl.train(
+        "sac", functools.partial(PointEnv), steps=600, seed=2, progress=False, **FAST
+    )
     out = tmp_path / "run"
     with pytest.raises(erl.NonFiniteEnvError):
-        # the NaN comes after the checkpoint at step 400 (an episode boundary after the eval at 400)
-        erl.train("sac", functools.partial(PointEnv, nan_reward_at=445), steps=600, seed=2, out=out, progress=False, **FAST)
+        # the NaN comes after the checkpoint at step 400 (an episode boundary after the
+        # eval at 400)
+        erl.train(
+            "sac",
+            functools.partial(PointEnv, nan_reward_at=445),
+            steps=600,
+            seed=2,
+            out=out,
+            progress=False,
+            **FAST,
+        )
     assert read_checkpoint(out / "checkpoint.pt")["step"] == 400
     # same config: the env's name is the same; resume with a healthy env
-    resumed = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
+    resumed = erl.train(
+        "sac",
+        functools.partial(PointEnv),
+        steps=600,
+        seed=2,
+        out=out,
+        progress=False,
+        **FAST,
+    )
     cols = ["steps", "return_mean", "return_std"]
     pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
     on_disk = pd.read_csv(out / "curve.csv")
     pd.testing.assert_frame_equal(on_disk[cols], full.curve[cols])
     assert (out / "done").exists() and (out / "policy.pt").exists()
     # a finished run is loaded, not retrained
-    again = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
+    again = erl.train(
+        "sac",
+        functools.partial(PointEnv),
+        steps=600,
+        seed=2,
+        out=out,
+        progress=False,
+        **FAST,
+    )
     pd.testing.assert_frame_equal(again.curve[cols], full.curve[cols])
     obs = np.array([0.3], dtype=np.float32)
     assert np.allclose(again.policy(obs), resumed.policy(obs))
 
 
-# -- what each evaluation records ------------------------------------------------------------
+# -- what each evaluation records
+# ------------------------------------------------------------
 
 
 def test_the_curve_records_episode_length_and_gradient_updates(tmp_path):
-    run = erl.train("td3", PointEnv, steps=250, seed=0, progress=False, out=tmp_path / "run", **{**FAST, "updates_per_step": 2})
+    run = erl.train(
+        "td3",
+        PointEnv,
+        steps=250,
+        seed=0,
+        progress=False,
+        out=tmp_path / "run",
+        **{**FAST, "updates_per_step": 2},
+    )
     start = FAST["start_steps"]
     assert (run.curve["length_mean"] == 20.0).all()  # PointEnv's episodes last 20 steps
     # updates_per_step updates after each step past the warm-up
     expected = [2 * max(0, s - start) for s in run.curve["steps"]]
     assert run.curve["updates"].tolist() == expected
-    pd.testing.assert_frame_equal(RunDirectory(tmp_path / "run").read_curve(), run.curve, check_dtype=False)
+    pd.testing.assert_frame_equal(
+        RunDirectory(tmp_path / "run").read_curve(), run.curve, check_dtype=False
+    )
 
 
 def test_a_run_directory_from_before_the_new_columns_still_loads(tmp_path):
-    run = erl.train("td3", PointEnv, steps=100, seed=0, progress=False, out=tmp_path / "run", **FAST)
+    run = erl.train(
+        "td3", PointEnv, steps=100, seed=0, progress=False, out=tmp_path / "run", **FAST
+    )
     curve_path = tmp_path / "run" / "curve.csv"
-    pd.read_csv(curve_path)[["steps", "return_mean", "return_std", "wall_time"]].to_csv(curve_path, index=False)
+    pd.read_csv(curve_path)[["steps", "return_mean", "return_std", "wall_time"]].to_csv(
+        curve_path, index=False
+    )
     old = RunDirectory(tmp_path / "run").read_curve()
     assert list(old.columns) == list(run.curve.columns)
-    assert old["return_mean"].tolist() == run.curve["return_mean"].tolist() and old["updates"].isna().all()
+    assert (
+        old["return_mean"].tolist() == run.curve["return_mean"].tolist()
+        and old["updates"].isna().all()
+    )
 
 
 def test_a_checkpoint_from_before_the_new_columns_resumes_its_curve(tmp_path):
@@ -232,44 +432,94 @@ def test_a_checkpoint_from_before_the_new_columns_resumes_its_curve(tmp_path):
     config = {"algo": "td3", "env": "PointEnv", "steps": 100, "seed": 0}
     run_dir.create(config)
     recorder = Recorder(config, EvalConfig(), PointEnv(), run_dir, progress=False)
-    recorder.load_state({"curve_rows": [[0, -5.0, 1.0, 0.25]], "wall_time": 0.25})  # steps, mean, std, wall_time
+    # steps, mean, std, wall_time
+    recorder.load_state({"curve_rows": [[0, -5.0, 1.0, 0.25]], "wall_time": 0.25})
     row = recorder.curve().iloc[0]
-    assert row["return_mean"] == -5.0 and row["wall_time"] == 0.25 and np.isnan(row["updates"])
-    assert list(run_dir.read_curve().columns) == list(recorder.curve().columns)  # the file is rewritten in the new layout
+    assert (
+        row["return_mean"] == -5.0
+        and row["wall_time"] == 0.25
+        and np.isnan(row["updates"])
+    )
+    # the file is rewritten in the new layout
+    assert list(run_dir.read_curve().columns) == list(recorder.curve().columns)
 
 
 def test_zero_is_accepted_where_it_means_something():
     from erl_lite.training import build_configs
 
-    config = build_configs("cem-sac", "Pendulum-v1", 100, 0, {"raise_at": 0.0, "extra_var": 0.0, "start_steps": 0})[0]
-    assert config.raise_at == 0.0 and config.extra_var == 0.0 and config.start_steps == 0
+    config = build_configs(
+        "cem-sac",
+        "Pendulum-v1",
+        100,
+        0,
+        {"raise_at": 0.0, "extra_var": 0.0, "start_steps": 0},
+    )[0]
+    assert (
+        config.raise_at == 0.0 and config.extra_var == 0.0 and config.start_steps == 0
+    )
 
 
 def test_a_checkpoint_of_the_first_format_still_resumes_exactly(tmp_path):
-    full = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, progress=False, **FAST)
+    full = erl.train(
+        "sac", functools.partial(PointEnv), steps=600, seed=2, progress=False, **FAST
+    )
     out = tmp_path / "run"
     with pytest.raises(erl.NonFiniteEnvError):
-        erl.train("sac", functools.partial(PointEnv, nan_reward_at=445), steps=600, seed=2, out=out, progress=False, **FAST)
+        erl.train(
+            "sac",
+            functools.partial(PointEnv, nan_reward_at=445),
+            steps=600,
+            seed=2,
+            out=out,
+            progress=False,
+            **FAST,
+        )
     state = read_checkpoint(out / "checkpoint.pt")
-    old = {**{k: v for k, v in state.items() if k != "parts"}, **state["parts"], "format": "erl_lite-checkpoint-v1"}
-    old["recorder"]["curve_rows"] = [[r[0], r[1], r[2], r[5]] for r in old["recorder"]["curve_rows"]]  # 4 columns then
+    old = {
+        **{k: v for k, v in state.items() if k != "parts"},
+        **state["parts"],
+        "format": "erl_lite-checkpoint-v1",
+    }
+    # 4 columns then
+    old["recorder"]["curve_rows"] = [
+        [r[0], r[1], r[2], r[5]] for r in old["recorder"]["curve_rows"]
+    ]
     torch.save(old, out / "checkpoint.pt")
-    resumed = erl.train("sac", functools.partial(PointEnv), steps=600, seed=2, out=out, progress=False, **FAST)
+    resumed = erl.train(
+        "sac",
+        functools.partial(PointEnv),
+        steps=600,
+        seed=2,
+        out=out,
+        progress=False,
+        **FAST,
+    )
     cols = ["steps", "return_mean", "return_std"]
     pd.testing.assert_frame_equal(resumed.curve[cols], full.curve[cols])
 
 
-def test_a_reinforce_run_from_before_the_rename_of_batch_size_still_loads_and_resumes(tmp_path):
-    # REINFORCE's environment steps per update were called batch_size; config.json files say so
-    kwargs = dict(steps=400, seed=0, progress=False, hidden_sizes=(16,), eval_every=100, eval_episodes=2,
-                  steps_per_update=100)
+def test_a_reinforce_run_from_before_the_rename_of_batch_size_still_loads_and_resumes(
+    tmp_path,
+):
+    # REINFORCE's environment steps per update were called batch_size; config.json files
+    # say so
+    kwargs = dict(
+        steps=400,
+        seed=0,
+        progress=False,
+        hidden_sizes=(16,),
+        eval_every=100,
+        eval_episodes=2,
+        steps_per_update=100,
+    )
     out = tmp_path / "run"
     first = erl.train("reinforce", PointEnv, out=out, **kwargs)
     config_path = out / "config.json"
     config = json.loads(config_path.read_text())
     config["batch_size"] = config.pop("steps_per_update")
     config_path.write_text(json.dumps(config))
-    again = erl.train("reinforce", PointEnv, out=out, **kwargs)  # the same run, finished: not "another run"
+    # the same run, finished: not "another run"
+    again = erl.train("reinforce", PointEnv, out=out, **kwargs)
     pd.testing.assert_frame_equal(again.curve, first.curve)
     assert again.config["steps_per_update"] == 100 and "batch_size" not in again.config
     with pytest.raises(ValueError, match="steps_per_update: saved 100, asked 200"):
@@ -277,5 +527,9 @@ def test_a_reinforce_run_from_before_the_rename_of_batch_size_still_loads_and_re
 
 
 def test_reinforce_names_the_new_name_of_batch_size():
-    with pytest.raises(ValueError, match="'batch_size' for reinforce \\(batch_size is now steps_per_update\\); valid: "):
+    with pytest.raises(
+        ValueError,
+        match="'batch_size' for reinforce "
+        "\\(batch_size is now steps_per_update\\); valid: ",
+    ):
         erl.train("reinforce", PointEnv, steps=100, batch_size=100, progress=False)

@@ -1,4 +1,5 @@
-"""Rendering an episode, saving it, and reading a finished run back (erl.load, the video command)."""
+"""Rendering an episode, saving it, and reading a finished run back (erl.load, the video
+command)."""
 
 import subprocess
 import sys
@@ -11,9 +12,12 @@ import erl_lite as erl
 
 
 def test_an_episode_renders_to_frames_and_to_mp4_and_gif(tmp_path):
-    frames, episode_return = erl.render_episode(lambda obs: np.zeros(3), "Hopper-v5", seed=0, width=96, height=64, frame_every=2)
+    frames, episode_return = erl.render_episode(
+        lambda obs: np.zeros(3), "Hopper-v5", seed=0, width=96, height=64, frame_every=2
+    )
     assert frames[0].shape == (64, 96, 3) and frames[0].dtype == np.uint8
-    env = erl.make_env("Hopper-v5")  # the same episode without rendering: the same return and length
+    # the same episode without rendering: the same return and length
+    env = erl.make_env("Hopper-v5")
     obs, _ = env.reset(seed=0)
     total, length, done = 0.0, 0, False
     while not done:
@@ -33,16 +37,43 @@ def test_an_episode_renders_to_frames_and_to_mp4_and_gif(tmp_path):
 
 def test_a_finished_run_loads_back_and_its_video_command_renders_it(tmp_path):
     out = tmp_path / "run"
-    trained = erl.train("td3", "InvertedPendulum-v5", steps=300, seed=0, out=out, progress=False, start_steps=100, eval_every=150,
-                        eval_episodes=2, hidden_sizes=(16, 16))
+    trained = erl.train(
+        "td3",
+        "InvertedPendulum-v5",
+        steps=300,
+        seed=0,
+        out=out,
+        progress=False,
+        start_steps=100,
+        eval_every=150,
+        eval_episodes=2,
+        hidden_sizes=(16, 16),
+    )
     loaded = erl.load(out)
     assert loaded.config == trained.config and loaded.curve.equals(trained.curve)
     obs = np.linspace(-0.1, 0.1, 4, dtype=np.float32)
     assert np.allclose(loaded.policy(obs), trained.policy(obs))
-    result = subprocess.run([sys.executable, "-m", "erl_lite", "video", str(out), "--out", str(tmp_path / "v.mp4"), "--max-steps", "50"],
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "erl_lite",
+            "video",
+            str(out),
+            "--out",
+            str(tmp_path / "v.mp4"),
+            "--max-steps",
+            "50",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr
-    assert "td3 on InvertedPendulum-v5" in result.stdout and (tmp_path / "v.mp4").stat().st_size > 1000
+    assert (
+        "td3 on InvertedPendulum-v5" in result.stdout
+        and (tmp_path / "v.mp4").stat().st_size > 1000
+    )
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="not a run directory"):
         erl.load(tmp_path / "empty")

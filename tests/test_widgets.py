@@ -1,5 +1,6 @@
-"""erl_lite.widgets: a send on the shell channel must not swallow the wake-up of the reply
-nbclient is waiting for (the stall of the widget chapters), and the build's per-scale settings."""
+"""erl_lite.widgets: a send on the shell channel must not swallow the wake-up of the
+reply nbclient is waiting for (the stall of the widget chapters), and the build's
+per-scale settings."""
 
 import asyncio
 import time
@@ -12,13 +13,15 @@ from jupyter_client.session import Session
 
 from erl_lite import widgets
 
-POLL_TIMEOUT = 3.0  # seconds: what a lost wake-up costs (nbclient waits for the cell's timeout)
+# seconds: what a lost wake-up costs (nbclient waits for the cell's timeout)
+POLL_TIMEOUT = 3.0
 
 
 async def reply_wait(send) -> tuple[float, dict]:
-    """nbclient's situation, made deterministic: it waits for a reply on the shell channel, the
-    reply arrives while its event loop is busy, and the loop sends on the same channel (the
-    Output widget's state) before it looks at the socket again. Returns (seconds waited, reply)."""
+    """nbclient's situation, made deterministic: it waits for a reply on the shell
+    channel, the reply arrives while its event loop is busy, and the loop sends on the
+    same channel (the Output widget's state) before it looks at the socket again.
+    Returns (seconds waited, reply)."""
     session = Session(key=b"")
     sync, async_ctx = zmq.Context(), zmq.asyncio.Context()
     router = sync.socket(zmq.ROUTER)
@@ -32,7 +35,8 @@ async def reply_wait(send) -> tuple[float, dict]:
         waiting = asyncio.ensure_future(channel.get_msg(timeout=POLL_TIMEOUT))
         await asyncio.sleep(0.1)  # the poll is registered
         session.send(router, "execute_reply", {"status": "ok"}, ident=identity)
-        time.sleep(0.2)  # the loop is busy (processing outputs) while the reply comes in
+        # the loop is busy (processing outputs) while the reply comes in
+        time.sleep(0.2)
         send(channel, session.msg("comm_msg", {"comm_id": "output-widget", "data": {}}))
         start = time.perf_counter()
         reply = await waiting
@@ -48,16 +52,23 @@ def test_a_send_does_not_swallow_the_reply():
     widgets.install()
     waited, reply = asyncio.run(reply_wait(AsyncZMQSocketChannel.send))
     assert reply["msg_type"] == "execute_reply"
-    assert waited < POLL_TIMEOUT / 3, f"the reply waited {waited:.1f} s for the poll's timeout"
+    assert waited < POLL_TIMEOUT / 3, (
+        f"the reply waited {waited:.1f} s for the poll's timeout"
+    )
 
 
 def test_the_bug_it_fixes():
-    """Without the re-arm (jupyter_client's own send), the reply is found only at the timeout.
-    If this starts to fail, pyzmq or jupyter_client has fixed it and install() can go."""
+    """Without the re-arm (jupyter_client's own send), the reply is found only at the
+    timeout. If this starts to fail, pyzmq or jupyter_client has fixed it and install()
+    can go."""
     widgets.install()
-    waited, reply = asyncio.run(reply_wait(lambda channel, msg: widgets._ORIGINAL_SEND(channel, msg)))
+    waited, reply = asyncio.run(
+        reply_wait(lambda channel, msg: widgets._ORIGINAL_SEND(channel, msg))
+    )
     assert reply["msg_type"] == "execute_reply"
-    assert waited > POLL_TIMEOUT * 0.8, f"the unpatched send lost no wake-up (waited {waited:.2f} s)"
+    assert waited > POLL_TIMEOUT * 0.8, (
+        f"the unpatched send lost no wake-up (waited {waited:.2f} s)"
+    )
 
 
 def test_install_is_idempotent():
@@ -68,10 +79,16 @@ def test_install_is_idempotent():
     assert widgets._ORIGINAL_SEND is not patched
 
 
-@pytest.mark.parametrize(("scale", "seconds"), [("smoke", 300), ("book", 600), ("paper", -1)])
+@pytest.mark.parametrize(
+    ("scale", "seconds"), [("smoke", 300), ("book", 600), ("paper", -1)]
+)
 def test_cell_timeout(scale, seconds):
     assert widgets.cell_timeout(scale) == seconds
-    assert set(widgets.CELL_TIMEOUT) == set(widgets.NOTEBOOK_TIMEOUT) == {"smoke", "book", "paper"}
+    assert (
+        set(widgets.CELL_TIMEOUT)
+        == set(widgets.NOTEBOOK_TIMEOUT)
+        == {"smoke", "book", "paper"}
+    )
 
 
 def test_the_build_keys_its_cache_on_the_scale(monkeypatch, tmp_path):
@@ -87,7 +104,9 @@ def test_the_build_keys_its_cache_on_the_scale(monkeypatch, tmp_path):
         config = Config()
         widgets._configure_build(App(), config)
         assert config.erl_lite_scale == scale
-        assert config.nb_execution_cache_path == str(tmp_path / "_build" / ".jupyter_cache" / scale)
+        assert config.nb_execution_cache_path == str(
+            tmp_path / "_build" / ".jupyter_cache" / scale
+        )
         assert config.nb_execution_timeout == widgets.cell_timeout(scale)
     monkeypatch.setenv("ERL_LITE_SCALE", "huge")
     with pytest.raises(ValueError, match="ERL_LITE_SCALE"):

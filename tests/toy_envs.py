@@ -5,20 +5,29 @@ import numpy as np
 
 
 class PointEnv(gym.Env):
-    """A point on a line: obs = [x], action moves it by 0.1 a; reward -|x|; 20-step episodes.
+    """A point on a line: obs = [x], action moves it by 0.1 a; reward -|x|; 20-step
+    episodes.
 
-    ``nan_reward_at`` makes the reward NaN (or ``bad_reward``) from that step on (to test
-    non-finite rewards and, with a huge finite reward, non-finite losses),
-    counted in this env or, with a shared one-element list ``clock``, over all envs sharing it.
+    ``nan_reward_at`` makes the reward NaN (or ``bad_reward``) from that step on (to
+    test non-finite rewards and, with a huge finite reward, non-finite losses), counted
+    in this env or, with a shared one-element list ``clock``, over all envs sharing it.
     """
 
-    def __init__(self, episode_length: int = 20, nan_reward_at: int | None = None, clock: list | None = None,
-                 bad_reward: float = float("nan")):
-        self.observation_space = gym.spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32)
+    def __init__(
+        self,
+        episode_length: int = 20,
+        nan_reward_at: int | None = None,
+        clock: list | None = None,
+        bad_reward: float = float("nan"),
+    ):
+        self.observation_space = gym.spaces.Box(
+            -10.0, 10.0, shape=(1,), dtype=np.float32
+        )
         self.action_space = gym.spaces.Box(-2.0, 2.0, shape=(1,), dtype=np.float32)
         self.episode_length = episode_length
         self.nan_reward_at = nan_reward_at
-        self.bad_reward = bad_reward  # NaN; or a huge finite reward that overflows the critic's loss
+        # NaN; or a huge finite reward that overflows the critic's loss
+        self.bad_reward = bad_reward
         self.total_steps = 0
         self.clock = clock if clock is not None else [0]
 
@@ -29,20 +38,30 @@ class PointEnv(gym.Env):
         return np.array([self.x], dtype=np.float32), {}
 
     def step(self, action):
-        self.x = float(np.clip(self.x + 0.1 * float(np.asarray(action).reshape(-1)[0]), -10, 10))
+        self.x = float(
+            np.clip(self.x + 0.1 * float(np.asarray(action).reshape(-1)[0]), -10, 10)
+        )
         self.t += 1
         self.total_steps += 1
         self.clock[0] += 1
         reward = -abs(self.x)
         if self.nan_reward_at is not None and self.clock[0] >= self.nan_reward_at:
             reward = self.bad_reward
-        return np.array([self.x], dtype=np.float32), reward, False, self.t >= self.episode_length, {}
+        return (
+            np.array([self.x], dtype=np.float32),
+            reward,
+            False,
+            self.t >= self.episode_length,
+            {},
+        )
 
 
 class UnboundedEnv(PointEnv):
     def __init__(self):
         super().__init__()
-        self.action_space = gym.spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(
+            -np.inf, np.inf, shape=(1,), dtype=np.float32
+        )
 
 
 class DiscreteEnv(PointEnv):
@@ -52,8 +71,8 @@ class DiscreteEnv(PointEnv):
 
 
 class ScriptedEnv(gym.Env):
-    """Episodes of ``length`` steps whose returns are read from ``script`` in order (then 0):
-    the tests decide every fitness the hybrids see. Actions are ignored."""
+    """Episodes of ``length`` steps whose returns are read from ``script`` in order
+    (then 0): the tests decide every fitness the hybrids see. Actions are ignored."""
 
     def __init__(self, script=(), length: int = 5):
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -63,7 +82,9 @@ class ScriptedEnv(gym.Env):
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        self.episode_return = self.script[self.episodes] if self.episodes < len(self.script) else 0.0
+        self.episode_return = (
+            self.script[self.episodes] if self.episodes < len(self.script) else 0.0
+        )
         self.episodes += 1
         self.t = 0
         return self.np_random.uniform(-1, 1, size=2).astype(np.float32), {}
@@ -76,7 +97,8 @@ class ScriptedEnv(gym.Env):
 
 
 def scripted_factory(script, length=5):
-    """A factory whose first env (the training env) plays ``script``; later ones return 0."""
+    """A factory whose first env (the training env) plays ``script``; later ones return
+    0."""
     made = []
 
     def make():
@@ -87,7 +109,8 @@ def scripted_factory(script, length=5):
     return make
 
 
-# Registered ids, so that sweeps (whose workers build their envs from an id) can name them:
-# "toy_envs:ErlTest/Point-v0" imports this module in the worker, then makes the env.
+# Registered ids, so that sweeps (whose workers build their envs from an id) can name
+# them: "toy_envs:ErlTest/Point-v0" imports this module in the worker, then makes the
+# env.
 gym.register("ErlTest/Point-v0", entry_point=PointEnv)
 gym.register("ErlTest/NanPoint-v0", entry_point=PointEnv, kwargs={"nan_reward_at": 150})
