@@ -1,25 +1,29 @@
-"""Many runs at once: every (algorithm, env, seed) of a sweep, on local processes or on Ray.
+"""Many runs at once: each (algorithm, env, seed) of a sweep, on local processes or Ray.
 
-    erl.sweep(["td3", "sac"], ["Hopper-v5"], seeds=range(10), steps=1_000_000, out="runs/hopper", jobs=4)
-    python -m erl_lite run td3,sac Hopper-v5 --steps 1000000 --seeds 0-9 --out runs/hopper --jobs 4
+    erl.sweep(["td3", "sac"], ["Hopper-v5"], seeds=range(10), steps=1_000_000,
+              out="runs/hopper", jobs=4)
+    python -m erl_lite run td3,sac Hopper-v5 --steps 1000000 --seeds 0-9 \
+        --out runs/hopper --jobs 4
 
-Each run is an ordinary run directory, ``OUT/ALGO-ENV-seedS``, written by ``erl.train``, so a
-sweep inherits its guarantees: re-running the same sweep skips the finished runs, resumes the
-interrupted ones from their last checkpoint and starts the missing ones; nothing finished is
-redone or overwritten. A run that fails (an exception, a non-finite loss, a killed worker) is
-reported with its error, and the others go on. Each worker uses one torch thread: two
-multi-threaded trainings on the same cores slow each other down many times over.
+Each run is an ordinary run directory, ``OUT/ALGO-ENV-seedS``, written by ``erl.train``,
+so a sweep inherits its guarantees: re-running the same sweep skips the finished runs,
+resumes the interrupted ones from their last checkpoint and starts the missing ones;
+nothing finished is redone or overwritten. A run that fails (an exception, a non-finite
+loss, a killed worker) is reported with its error, and the others go on. Each worker
+uses one torch thread: two multi-threaded trainings on the same cores slow each other
+down many times over.
 
 Backends
 --------
 ``local``
-    ``jobs`` processes on this machine (each started fresh, so a crash takes one run with it).
-    A worker dies with the sweep, so killing the sweep leaves no orphan writing to a run.
+    ``jobs`` processes on this machine (each started fresh, so a crash takes one run
+    with it). A worker dies with the sweep, so killing the sweep leaves no orphan
+    writing to a run.
 ``ray``
     One Ray task per run on a running cluster (``address``, e.g. ``"auto"`` after
-    ``ray start --head``), or on a local Ray instance started for the sweep. ``out`` must be
-    a path every node sees (a shared file system). A task whose worker dies is retried by Ray,
-    and the retry resumes from the run's checkpoint.
+    ``ray start --head``), or on a local Ray instance started for the sweep. ``out``
+    must be a path every node sees (a shared file system). A task whose worker dies is
+    retried by Ray, and the retry resumes from the run's checkpoint.
 """
 
 from __future__ import annotations
@@ -65,7 +69,8 @@ class RunSpec:
 
 @dataclass
 class Outcome:
-    """What became of one run: ``status`` is "finished", "already finished" or "failed"."""
+    """What became of one run: ``status`` is "finished", "already finished" or
+    "failed"."""
 
     spec: RunSpec
     status: str
@@ -82,7 +87,8 @@ class Outcome:
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``"0-9"``, ``"0,3,5"`` or ``"0-2,7"`` -> the list of seeds, in order, without repeats."""
+    """``"0-9"``, ``"0,3,5"`` or ``"0-2,7"`` -> the list of seeds, in order, without
+    repeats."""
     seeds: list[int] = []
     for part in str(text).split(","):
         part = part.strip()
@@ -95,7 +101,10 @@ def parse_seeds(text: str) -> list[int]:
             else:
                 values = [int(part)]
         except ValueError:
-            raise ValueError(f"seeds must look like 0-9, 0,3,5 or 0-2,7 (non-negative integers); got {text!r}") from None
+            raise ValueError(
+                "seeds must look like 0-9, 0,3,5 or 0-2,7 (non-negative integers); "
+                f"got {text!r}"
+            ) from None
         seeds += [s for s in values if s not in seeds]
     if any(s < 0 for s in seeds):
         raise ValueError(f"seeds must be non-negative; got {text!r}")
@@ -106,13 +115,22 @@ def run_name(algo: str, env: str, seed: int) -> str:
     return f"{algo}-{env.replace(':', '.').replace('/', '.')}-seed{seed}"
 
 
-def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps: int, out: str | os.PathLike, overrides: dict | None = None,
-         tensorboard: bool = False, label: str | None = None) -> list[RunSpec]:
+def plan(
+    algos: Sequence[str],
+    envs: Sequence[str],
+    seeds: Iterable[int],
+    steps: int,
+    out: str | os.PathLike,
+    overrides: dict | None = None,
+    tensorboard: bool = False,
+    label: str | None = None,
+) -> list[RunSpec]:
     """Every run of the sweep, checked before anything starts.
 
-    An override goes to every algorithm that has that hyperparameter (``alpha`` to SAC and
-    CEM-SAC, not to TD3); one that no algorithm of the sweep has is an error. A ``label``
-    (one algorithm only) names the runs ``LABEL-ENV-seedS`` and the method in ``compare``.
+    An override goes to every algorithm that has that hyperparameter (``alpha`` to SAC
+    and CEM-SAC, not to TD3); one that no algorithm of the sweep has is an error. A
+    ``label`` (one algorithm only) names the runs ``LABEL-ENV-seedS`` and the method in
+    ``compare``.
     """
     overrides = dict(overrides or {})
     algos, envs, seeds = list(algos), list(envs), list(seeds)
@@ -120,32 +138,67 @@ def plan(algos: Sequence[str], envs: Sequence[str], seeds: Iterable[int], steps:
         raise ValueError("a sweep needs at least one algorithm, one env and one seed")
     for algo in algos:
         if algo not in ALGORITHMS:
-            raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
+            raise ValueError(
+                f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}"
+            )
     for env in envs:
         if not isinstance(env, str):
-            raise ValueError(f"a sweep names its envs by Gymnasium id (workers build them), got {env!r}")
+            raise ValueError(
+                "a sweep names its envs by Gymnasium id (workers build them), got "
+                f"{env!r}"
+            )
         check_env_id(env)
     if label is not None and len(algos) != 1:
-        raise ValueError(f"a label names one method: give one algorithm with it, not {len(algos)} ({', '.join(algos)})")
-    unused = sorted(k for k in overrides if not any(k in valid_overrides(a) for a in algos))
+        raise ValueError(
+            f"a label names one method: give one algorithm with it, not {len(algos)} "
+            f"({', '.join(algos)})"
+        )
+    unused = sorted(
+        k for k in overrides if not any(k in valid_overrides(a) for a in algos)
+    )
     if unused:
-        raise ValueError(f"no algorithm of the sweep ({', '.join(algos)}) has the hyperparameter(s) {', '.join(unused)}")
+        raise ValueError(
+            f"no algorithm of the sweep ({', '.join(algos)}) has the hyperparameter(s) "
+            f"{', '.join(unused)}"
+        )
     root = Path(out).resolve()
     specs = []
     for env in envs:
         for algo in algos:
             own = {k: v for k, v in overrides.items() if k in valid_overrides(algo)}
             for seed in seeds:
-                _, _, config = build_configs(algo, env, steps, seed, own, label)  # a bad value fails here, not in a worker
-                spec = RunSpec(algo, env, int(seed), int(steps), str(root / run_name(label or algo, env, seed)), own, tensorboard, label)
-                RunDirectory(spec.out).check_config(config)  # a directory holding another run is refused, even a finished one
+                # a bad value fails here, not in a worker
+                _, _, config = build_configs(algo, env, steps, seed, own, label)
+                spec = RunSpec(
+                    algo,
+                    env,
+                    int(seed),
+                    int(steps),
+                    str(root / run_name(label or algo, env, seed)),
+                    own,
+                    tensorboard,
+                    label,
+                )
+                # a directory holding another run is refused, even a finished one
+                RunDirectory(spec.out).check_config(config)
                 specs.append(spec)
     return specs
 
 
-def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable[int] | str, steps: int, out: str | os.PathLike,
-          jobs: int = 1, backend: str = "local", address: str | None = None, tensorboard: bool = False,
-          verbose: bool = True, label: str | None = None, **overrides: Any) -> list[Outcome]:
+def sweep(
+    algos: Sequence[str] | str,
+    envs: Sequence[str] | str,
+    seeds: Iterable[int] | str,
+    steps: int,
+    out: str | os.PathLike,
+    jobs: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    tensorboard: bool = False,
+    verbose: bool = True,
+    label: str | None = None,
+    **overrides: Any,
+) -> list[Outcome]:
     """Run every (algorithm, env, seed) and return what became of each run.
 
     Parameters
@@ -157,19 +210,22 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     steps : int
         The budget of every run.
     out : path
-        The sweep's directory; run ``(algo, env, seed)`` lives in ``out/ALGO-ENV-seedS``.
+        The sweep's directory; run ``(algo, env, seed)`` lives in
+        ``out/ALGO-ENV-seedS``.
     jobs : int
         Runs at a time with the local backend (one torch thread each).
     backend : {"local", "ray"}
     address : str, optional
-        The Ray cluster to join (``"auto"``, ``"ray://host:10001"``); None starts a local one.
+        The Ray cluster to join (``"auto"``, ``"ray://host:10001"``); None starts a
+        local one.
     tensorboard : bool
         Also write TensorBoard events into each run directory.
     verbose : bool
         Print a line as each run ends.
     label : str, optional
-        With one algorithm: the method's name (run directories ``LABEL-ENV-seedS``, and the
-        column in ``compare``), e.g. ``"td3-3updates"`` for a compute-matched baseline.
+        With one algorithm: the method's name (run directories ``LABEL-ENV-seedS``, and
+        the column in ``compare``), e.g. ``"td3-3updates"`` for a compute-matched
+        baseline.
     **overrides
         Hyperparameters, as for ``erl.train``.
 
@@ -182,7 +238,9 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     envs = envs.split(",") if isinstance(envs, str) else list(envs)
     seeds = parse_seeds(seeds) if isinstance(seeds, str) else list(seeds)
     if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+        raise ValueError(
+            f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}"
+        )
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     specs = plan(algos, envs, seeds, steps, out, overrides, tensorboard, label)
@@ -196,8 +254,12 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
             todo.append(spec)
     report = (lambda o: print(o, flush=True)) if verbose else (lambda o: None)
     if verbose:
-        print(f"sweep of {len(specs)} runs in {Path(out).resolve()}: {len(specs) - len(todo)} already finished, "
-              f"{len(todo)} to run ({backend}, {jobs if backend == 'local' else 'cluster'} at a time)", flush=True)
+        print(
+            f"sweep of {len(specs)} runs in {Path(out).resolve()}: "
+            f"{len(specs) - len(todo)} already finished, {len(todo)} to run "
+            f"({backend}, {jobs if backend == 'local' else 'cluster'} at a time)",
+            flush=True,
+        )
     if todo:
         run = run_local if backend == "local" else run_ray
         for outcome in run(todo, jobs, address, report):
@@ -205,16 +267,26 @@ def sweep(algos: Sequence[str] | str, envs: Sequence[str] | str, seeds: Iterable
     ordered = [outcomes[s.out] for s in specs]
     if verbose:
         failed = [o for o in ordered if o.status == "failed"]
-        print(f"{len(ordered) - len(failed)} of {len(ordered)} runs finished" + (f"; failed: {', '.join(o.spec.name for o in failed)} "
-              f"(logs in {Path(out).resolve() / 'logs'}; re-run the same command to retry them)" if failed else ""), flush=True)
+        print(
+            f"{len(ordered) - len(failed)} of {len(ordered)} runs finished"
+            + (
+                f"; failed: {', '.join(o.spec.name for o in failed)} (logs in "
+                f"{Path(out).resolve() / 'logs'}; re-run the same command to retry "
+                "them)"
+                if failed
+                else ""
+            ),
+            flush=True,
+        )
     return ordered
 
 
-# -- one run, in whatever process executes it -----------------------------------------------
+# -- one run, in whatever process executes it ------------------------------------------
 
 
 def execute(spec: RunSpec) -> Outcome:
-    """Train one run in this process with one torch thread; every error becomes a failed Outcome."""
+    """Train one run in this process with one torch thread; every error becomes
+    a failed Outcome."""
     import torch
 
     from .training import train
@@ -222,17 +294,34 @@ def execute(spec: RunSpec) -> Outcome:
     torch.set_num_threads(1)
     started = time.perf_counter()
     try:
-        train(spec.algo, spec.env, steps=spec.steps, seed=spec.seed, out=spec.out, progress=False, tensorboard=spec.tensorboard,
-              label=spec.label, **spec.overrides)
-    except Exception as err:  # reported, never raised: one failed run does not stop a sweep
-        return Outcome(spec, "failed", f"{''.join(traceback.format_exception(err))}\n{type(err).__name__}: {err}", time.perf_counter() - started)
+        train(
+            spec.algo,
+            spec.env,
+            steps=spec.steps,
+            seed=spec.seed,
+            out=spec.out,
+            progress=False,
+            tensorboard=spec.tensorboard,
+            label=spec.label,
+            **spec.overrides,
+        )
+    # reported, never raised: one failed run does not stop a sweep
+    except Exception as err:
+        return Outcome(
+            spec,
+            "failed",
+            f"{''.join(traceback.format_exception(err))}\n{type(err).__name__}: {err}",
+            time.perf_counter() - started,
+        )
     return Outcome(spec, "finished", None, time.perf_counter() - started)
 
 
 def local_worker(spec: RunSpec, log_path: str, results) -> None:
-    """The body of a local worker process: die with the sweep, log to a file, report the outcome."""
+    """The body of a local worker process: die with the sweep, log to a file, report the
+    outcome."""
     with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+        # PR_SET_PDEATHSIG (Linux)
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
     if os.getppid() == 1:  # the sweep died before prctl took effect
         os._exit(1)
     with open(log_path, "a", buffering=1) as log:
@@ -244,21 +333,30 @@ def local_worker(spec: RunSpec, log_path: str, results) -> None:
     results.put(outcome)
 
 
-def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> list[Outcome]:
-    """At most ``jobs`` fresh processes at a time; a worker that dies without a word is a failed run."""
-    context = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads or torch state
+def run_local(
+    specs: list[RunSpec], jobs: int, address: str | None, report
+) -> list[Outcome]:
+    """At most ``jobs`` fresh processes at a time; a worker that dies without a word
+    is a failed run."""
+    # a fresh interpreter: no inherited threads or torch state
+    context = multiprocessing.get_context("spawn")
     results = context.Queue()
     waiting, running, done = list(specs), {}, []
     env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)  # spawned children read these before torch starts its thread pool
+    # spawned children read these before torch starts its thread pool
+    os.environ.update(env)
     try:
         while waiting or running:
             while waiting and len(running) < jobs:
                 spec = waiting.pop(0)
                 log_path = Path(spec.out).parent / "logs" / f"{spec.name}.log"
                 log_path.parent.mkdir(parents=True, exist_ok=True)
-                process = context.Process(target=local_worker, args=(spec, str(log_path), results), daemon=True)
+                process = context.Process(
+                    target=local_worker,
+                    args=(spec, str(log_path), results),
+                    daemon=True,
+                )
                 process.start()
                 running[spec.out] = (spec, process)
             outcome = None
@@ -281,8 +379,17 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
                     if key in running:
                         running.pop(key)
                         code = process.exitcode
-                        why = f"killed by signal {-code}" if code and code < 0 else f"exit code {code}, no report"
-                        failed = Outcome(spec, "failed", f"the worker died ({why}); re-run the sweep to resume this run from its checkpoint")
+                        why = (
+                            f"killed by signal {-code}"
+                            if code and code < 0
+                            else f"exit code {code}, no report"
+                        )
+                        failed = Outcome(
+                            spec,
+                            "failed",
+                            f"the worker died ({why}); re-run the sweep to resume this "
+                            "run from its checkpoint",
+                        )
                         done.append(failed)
                         report(failed)
     finally:
@@ -296,16 +403,25 @@ def run_local(specs: list[RunSpec], jobs: int, address: str | None, report) -> l
     return done
 
 
-def run_ray(specs: list[RunSpec], jobs: int, address: str | None, report) -> list[Outcome]:
-    """One Ray task per run (one CPU, one torch thread each); results are reported as they come."""
+def run_ray(
+    specs: list[RunSpec], jobs: int, address: str | None, report
+) -> list[Outcome]:
+    """One Ray task per run (one CPU, one torch thread each); results are reported as
+    they come."""
     try:
         import ray
     except ImportError:
-        raise ValueError('the ray backend needs Ray: pip install "ray[default]==2.60.0"') from None
+        raise ValueError(
+            'the ray backend needs Ray: pip install "ray[default]==2.60.0"'
+        ) from None
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+        ray.init(
+            address=address,
+            include_dashboard=False,
+            log_to_driver=False,
+            runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}},
+        )
     try:
         task = ray.remote(num_cpus=1, max_retries=3)(execute)
         pending = {task.remote(spec): spec for spec in specs}
@@ -315,7 +431,8 @@ def run_ray(specs: list[RunSpec], jobs: int, address: str | None, report) -> lis
             spec = pending.pop(ready[0])
             try:
                 outcome = ray.get(ready[0])
-            except Exception as err:  # the task's worker or node died more often than Ray retries
+            # the task's worker or node died more often than Ray retries
+            except Exception as err:
                 outcome = Outcome(spec, "failed", f"{type(err).__name__}: {err}")
             done.append(outcome)
             report(outcome)

@@ -1,10 +1,11 @@
-"""train(algo, env, steps=..., seed=...) -> Run: the algorithm table, the configuration, and the
-entry point that ties an agent, its loop (``loops.py``, ``hybrids/``), the shared evaluation and
-checkpointing (``session.py``) and the run directory (``rundir.py``) together.
+"""train(algo, env, steps=..., seed=...) -> Run: the algorithm table, the configuration,
+and the entry point that ties an agent, its loop (``loops.py``, ``hybrids/``), the
+shared evaluation and checkpointing (``session.py``) and the run directory
+(``rundir.py``) together.
 
-Every environment step of training counts against ``steps``, the random warm-up included.
-Evaluations (``eval_episodes`` deterministic episodes every ``eval_every`` steps, on a
-separate env) are neither counted nor stored in the replay buffer.
+Every environment step of training counts against ``steps``, the random warm-up
+included. Evaluations (``eval_episodes`` deterministic episodes every ``eval_every``
+steps, on a separate env) are neither counted nor stored in the replay buffer.
 
 A run with ``out`` writes its run directory (see ``rundir.py``) and resumes from it:
 checkpoints are taken at the first episode boundary after each evaluation and hold the
@@ -53,13 +54,16 @@ from .session import EvalConfig, Recorder, TrainingState, derive_seeds
 
 @dataclass(frozen=True)
 class Algorithm:
-    """An entry of the algorithm table: the agent, its hyperparameters and its training loop."""
+    """An entry of the algorithm table: the agent, its hyperparameters and its training
+    loop."""
 
     agent: type  # an erl_lite.agents.base.Agent
     config: type
     loop: Callable
-    per_generation: bool = False  # a hybrid: one curve point per generation, no eval_every
-    inner: type | None = None  # a hybrid's gradient agent (a GradientAgent), None for plain CEM
+    # a hybrid: one curve point per generation, no eval_every
+    per_generation: bool = False
+    # a hybrid's gradient agent (a GradientAgent), None for plain CEM
+    inner: type | None = None
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -68,24 +72,31 @@ ALGORITHMS: dict[str, Algorithm] = {
     "td3": Algorithm(TD3, TD3Config, off_policy_loop),
     "sac": Algorithm(SAC, SACConfig, off_policy_loop),
     "cem": Algorithm(CEMRL, CEMConfig, cem_rl_loop, per_generation=True),
-    "cem-td3": Algorithm(CEMRL, CEMTD3Config, cem_rl_loop, per_generation=True, inner=TD3),
+    "cem-td3": Algorithm(
+        CEMRL, CEMTD3Config, cem_rl_loop, per_generation=True, inner=TD3
+    ),
     "etd3": Algorithm(ERL, ETD3Config, erl_loop, per_generation=True, inner=TD3),
     "cem-sac": Algorithm(ERL, CEMSACConfig, erl_loop, per_generation=True, inner=SAC),
 }
 
 
 class Policy:
-    """A trained policy: observation -> action in the env's own action space (deterministic).
+    """A trained policy: observation -> action in the env's own action space
+    (deterministic).
 
     ``normalized(obs)`` gives the action in [-1, 1], as the agent sees it.
     """
 
-    def __init__(self, act: Callable[[np.ndarray], np.ndarray], action_space: gym.spaces.Box):
+    def __init__(
+        self, act: Callable[[np.ndarray], np.ndarray], action_space: gym.spaces.Box
+    ):
         self.normalized = act
         self.action_space = action_space
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return to_env_action(self.normalized(obs), self.action_space).astype(self.action_space.dtype)
+        return to_env_action(self.normalized(obs), self.action_space).astype(
+            self.action_space.dtype
+        )
 
 
 @dataclass
@@ -95,7 +106,8 @@ class Run:
     Attributes
     ----------
     curve : pandas.DataFrame
-        One row per evaluation: steps, return_mean, return_std, wall_time (seconds of training).
+        One row per evaluation: steps, return_mean, return_std, wall_time (seconds of
+        training).
     policy : Policy
         Observation -> action in the env's own action space.
     config : dict
@@ -117,7 +129,7 @@ class Run:
     generations: pd.DataFrame | None = None
 
 
-# -- configuration ------------------------------------------------------------------------
+# -- configuration ---------------------------------------------------------------------
 
 
 def config_fields(config_cls: type) -> dict[str, Any]:
@@ -127,7 +139,8 @@ def config_fields(config_cls: type) -> dict[str, Any]:
 
 
 def eval_fields(algo: str) -> dict[str, Any]:
-    """The evaluation settings of ``algo``: a hybrid evaluates after every generation, not every eval_every steps."""
+    """The evaluation settings of ``algo``: a hybrid evaluates after every generation,
+    not every eval_every steps."""
     fields = config_fields(EvalConfig)
     if ALGORITHMS[algo].per_generation:
         fields.pop("eval_every")
@@ -140,7 +153,8 @@ def valid_overrides(algo: str) -> list[str]:
 
 
 def coerce(name: str, value: Any, annotation: Any) -> Any:
-    """Check ``value`` against the field's annotation; lists become tuples. Raises ValueError."""
+    """Check ``value`` against the field's annotation; lists become tuples. Raises
+    ValueError."""
     origin, args = typing.get_origin(annotation), typing.get_args(annotation)
     if value is None and type(None) in args:
         return None
@@ -152,7 +166,10 @@ def coerce(name: str, value: Any, annotation: Any) -> Any:
             if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
                 raise TypeError
             items = tuple(value)
-            if not items or any(isinstance(v, bool) or not float(v).is_integer() or v <= 0 for v in items):
+            if not items or any(
+                isinstance(v, bool) or not float(v).is_integer() or v <= 0
+                for v in items
+            ):
                 raise TypeError
             return tuple(int(v) for v in items)
         if annotation is bool:
@@ -175,11 +192,22 @@ def coerce(name: str, value: Any, annotation: Any) -> Any:
         pass
     else:
         return value
-    kind = "a sequence of positive integers" if origin is tuple else getattr(annotation, "__name__", str(annotation))
+    kind = (
+        "a sequence of positive integers"
+        if origin is tuple
+        else getattr(annotation, "__name__", str(annotation))
+    )
     raise ValueError(f"{name} must be {kind}, got {value!r}")
 
 
-def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dict, label: str | None = None) -> tuple[Any, EvalConfig, dict]:
+def build_configs(
+    algo: str,
+    env: EnvSpec,
+    steps: int,
+    seed: int,
+    overrides: dict,
+    label: str | None = None,
+) -> tuple[Any, EvalConfig, dict]:
     """Validate the arguments of ``train`` and resolve every hyperparameter.
 
     Returns the agent's config, the evaluation config and the JSON-ready record of both.
@@ -187,31 +215,61 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
     check_label(label)
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(ALGORITHMS)}")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps <= 0:
-        raise ValueError(f"steps must be a positive integer (the environment-step budget), got {steps!r}")
+    if (
+        isinstance(steps, bool)
+        or not isinstance(steps, (int, np.integer))
+        or steps <= 0
+    ):
+        raise ValueError(
+            "steps must be a positive integer (the environment-step budget), got "
+            f"{steps!r}"
+        )
     if steps > MAX_STEPS:
-        raise ValueError(f"steps must be at most {MAX_STEPS:,} (the thesis' protocol is 1,000,000; a run of {steps:,} "
-                         f"steps would take years on one core), got {steps:,}")
+        raise ValueError(
+            f"steps must be at most {MAX_STEPS:,} (the thesis' protocol is 1,000,000; "
+            f"a run of {steps:,} steps would take years on one core), got {steps:,}"
+        )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     spec = ALGORITHMS[algo]
     agent_fields, evaluation_fields = config_fields(spec.config), eval_fields(algo)
     unknown = sorted(set(overrides) - set(agent_fields) - set(evaluation_fields))
     if unknown:
-        renamed = [f"{old} is now {LEGACY_RENAMED[old]}" for old in unknown if LEGACY_RENAMED.get(old) in agent_fields]
+        renamed = [
+            f"{old} is now {LEGACY_RENAMED[old]}"
+            for old in unknown
+            if LEGACY_RENAMED.get(old) in agent_fields
+        ]
         raise ValueError(
-            f"unknown hyperparameter{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
-            f"for {algo}{' (' + '; '.join(renamed) + ')' if renamed else ''}; valid: {', '.join(valid_overrides(algo))}"
+            f"unknown hyperparameter{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(map(repr, unknown))} for "
+            f"{algo}{' (' + '; '.join(renamed) + ')' if renamed else ''}; valid: "
+            f"{', '.join(valid_overrides(algo))}"
         )
-    agent_kwargs = {k: coerce(k, v, agent_fields[k]) for k, v in overrides.items() if k in agent_fields}
-    eval_kwargs = {k: coerce(k, v, evaluation_fields[k]) for k, v in overrides.items() if k in evaluation_fields}
-    # the small tasks of the book bring their own warm-up and learning rate (erl_lite.TASKS)
+    agent_kwargs = {
+        k: coerce(k, v, agent_fields[k])
+        for k, v in overrides.items()
+        if k in agent_fields
+    }
+    eval_kwargs = {
+        k: coerce(k, v, evaluation_fields[k])
+        for k, v in overrides.items()
+        if k in evaluation_fields
+    }
+    # the small tasks of the book bring their own warm-up and learning rate
+    # (erl_lite.TASKS)
     task = TASKS.get(env) if isinstance(env, str) else None
     if "start_steps" in agent_fields and agent_kwargs.get("start_steps") is None:
         agent_kwargs["start_steps"] = (
-            task.start_steps if task is not None and task.start_steps is not None else spec.config.paper_start_steps
+            task.start_steps
+            if task is not None and task.start_steps is not None
+            else spec.config.paper_start_steps
         )
-    if task is not None and task.learning_rate is not None and issubclass(spec.config, OffPolicyConfig):
+    if (
+        task is not None
+        and task.learning_rate is not None
+        and issubclass(spec.config, OffPolicyConfig)
+    ):
         for name in ("actor_lr", "critic_lr"):
             agent_kwargs.setdefault(name, task.learning_rate)
     try:
@@ -229,7 +287,11 @@ def build_configs(algo: str, env: EnvSpec, steps: int, seed: int, overrides: dic
         "steps": int(steps),
         "seed": int(seed),
         **dataclasses.asdict(agent_config),
-        **{k: v for k, v in dataclasses.asdict(eval_config).items() if k in evaluation_fields},
+        **{
+            k: v
+            for k, v in dataclasses.asdict(eval_config).items()
+            if k in evaluation_fields
+        },
     }
     return agent_config, eval_config, to_json(record)
 
@@ -239,26 +301,42 @@ MAX_STEPS = 10**9
 
 
 def check_label(label: str | None) -> None:
-    """A method label names run directories and table columns: letters, digits, '.', '_', '-'."""
+    """A method label names run directories and table columns: letters, digits, '.',
+    '_', '-'."""
     if label is None:
         return
-    if not isinstance(label, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", label):
-        raise ValueError(f"label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got {label!r}")
+    if not isinstance(label, str) or not re.fullmatch(
+        r"[A-Za-z0-9][A-Za-z0-9._-]*", label
+    ):
+        raise ValueError(
+            "label must be letters, digits, '.', '_' or '-' (e.g. td3-3updates), got "
+            f"{label!r}"
+        )
 
 
-# -- the public entry point -----------------------------------------------------------------
+# -- the public entry point ------------------------------------------------------------
 
 
 def make_agent(algo: str, agent_config, env: gym.Env, seed: int):
-    """A fresh agent of ``algo`` for ``env`` (network initialisation draws from torch's RNG)."""
+    """A fresh agent of ``algo`` for ``env`` (network initialisation draws from torch's
+    RNG)."""
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     spec = ALGORITHMS[algo]
     inner = {"inner": spec.inner} if spec.inner is not None else {}
     return spec.agent(obs_dim, act_dim, agent_config, seed=seed, **inner)
 
 
-def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | None = None, progress: bool = True,
-          tensorboard: bool = False, label: str | None = None, **overrides) -> Run:
+def train(
+    algo: str,
+    env: EnvSpec,
+    steps: int,
+    seed: int = 0,
+    out: str | Path | None = None,
+    progress: bool = True,
+    tensorboard: bool = False,
+    label: str | None = None,
+    **overrides,
+) -> Run:
     """Train ``algo`` on ``env`` for a budget of ``steps`` environment steps.
 
     Parameters
@@ -266,26 +344,31 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     algo : str
         One of ``erl_lite.ALGORITHMS``: "reinforce", "ddpg", "td3", "sac", ...
     env : str or callable
-        A Gymnasium id or a callable returning a Gymnasium env with a bounded Box action space.
+        A Gymnasium id or a callable returning a Gymnasium env with a bounded Box action
+        space.
     steps : int
-        The budget: every environment step of training counts, the random warm-up included.
+        The budget: every environment step of training counts, the random warm-up
+        included.
     seed : int
-        Seeds torch, the action noise, the replay sampling and the env resets: the same seed
-        gives the same curve on the same machine.
+        Seeds torch, the action noise, the replay sampling and the env resets: the same
+        seed gives the same curve on the same machine.
     out : path, optional
-        A run directory: config.json, curve.csv, checkpoint.pt, policy.pt, done. An interrupted
-        run resumes from its last checkpoint; a finished run is loaded, not retrained.
+        A run directory: config.json, curve.csv, checkpoint.pt, policy.pt, done. An
+        interrupted run resumes from its last checkpoint; a finished run is loaded, not
+        retrained.
     progress : bool
         Show a tqdm progress bar (steps/s and the last evaluation).
     tensorboard : bool
-        Also write TensorBoard events to ``out/tensorboard`` (evaluation returns, losses every
-        1,000 steps, steps per second): ``tensorboard --logdir runs``. Needs ``out``.
+        Also write TensorBoard events to ``out/tensorboard`` (evaluation returns, losses
+        every 1,000 steps, steps per second): ``tensorboard --logdir runs``. Needs
+        ``out``.
     label : str, optional
         The method's name in ``compare``'s tables when it is not the algorithm's, e.g.
-        ``"td3-3updates"`` for TD3 with ``updates_per_step=3`` (recorded in config.json).
+        ``"td3-3updates"`` for TD3 with ``updates_per_step=3`` (recorded in
+        config.json).
     **overrides
-        Hyperparameters (see ``valid_overrides(algo)`` and each agent's config docstring),
-        e.g. ``batch_size=128, eval_every=1000``.
+        Hyperparameters (see ``valid_overrides(algo)`` and each agent's config
+        docstring), e.g. ``batch_size=128, eval_every=1000``.
 
     Returns
     -------
@@ -294,9 +377,9 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     Raises
     ------
     ValueError
-        For an unknown algorithm, env id or hyperparameter, a non-positive budget, an env
-        without a bounded Box action space, or an ``out`` that holds another run. Nothing is
-        written to disk then.
+        For an unknown algorithm, env id or hyperparameter, a non-positive budget, an
+        env without a bounded Box action space, or an ``out`` that holds another run.
+        Nothing is written to disk then.
     NonFiniteLossError, NonFiniteEnvError
         If a loss becomes NaN or infinite (the last good checkpoint is kept).
     CheckpointError
@@ -304,16 +387,22 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
     RunLockedError
         If another process is training into ``out``.
     """
-    agent_config, eval_config, config = build_configs(algo, env, steps, seed, overrides, label)
+    agent_config, eval_config, config = build_configs(
+        algo, env, steps, seed, overrides, label
+    )
     if tensorboard and out is None:
-        raise ValueError("tensorboard=True writes its events into the run directory: give out as well")
+        raise ValueError(
+            "tensorboard=True writes its events into the run directory: give out as "
+            "well"
+        )
     train_env = make_env(env)
     eval_env = make_env(env)
     run_dir = RunDirectory(out) if out is not None else None
     try:
         resume = None
         if run_dir is not None:
-            status = run_dir.open(config)  # checked against config.json and held by this process
+            # checked against config.json and held by this process
+            status = run_dir.open(config)
             if status == FINISHED:
                 return load_run(run_dir, config, train_env)
             if status == RESUME:
@@ -329,17 +418,39 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
             recorder.load_state(resume["recorder"])
             recorder.progress(resume["step"])
         if tensorboard:
-            recorder.open_tensorboard(run_dir.path / "tensorboard", resume["step"] if resume is not None else 0)
+            recorder.open_tensorboard(
+                run_dir.path / "tensorboard",
+                resume["step"] if resume is not None else 0,
+            )
         try:
-            state = TrainingState(train_env, lambda: make_env(env), agent_config, recorder, steps, loop_rng, resume)
+            state = TrainingState(
+                train_env,
+                lambda: make_env(env),
+                agent_config,
+                recorder,
+                steps,
+                loop_rng,
+                resume,
+            )
             generations = ALGORITHMS[algo].loop(agent, state)
         finally:
             recorder.close()
         if run_dir is not None:
-            run_dir.save_policy({"algo": algo, "config": config, "actor": agent.actor.state_dict()})
+            run_dir.save_policy(
+                {"algo": algo, "config": config, "actor": agent.actor.state_dict()}
+            )
             run_dir.mark_done()
-        policy = Policy(lambda o: agent.act(o, explore=False), train_env.original_action_space)
-        return Run(recorder.curve(), policy, config, agent, run_dir.path if run_dir else None, generations)
+        policy = Policy(
+            lambda o: agent.act(o, explore=False), train_env.original_action_space
+        )
+        return Run(
+            recorder.curve(),
+            policy,
+            config,
+            agent,
+            run_dir.path if run_dir else None,
+            generations,
+        )
     finally:
         eval_env.close()
         train_env.close()  # the returned policy keeps only the action space
@@ -348,7 +459,8 @@ def train(algo: str, env: EnvSpec, steps: int, seed: int = 0, out: str | Path | 
 
 
 def load(path: str | Path) -> Run:
-    """A finished run read back from its directory: ``erl.load("runs/td3-Hopper-v5-seed0")``.
+    """A finished run read back from its directory:
+    ``erl.load("runs/td3-Hopper-v5-seed0")``.
 
     Returns the Run (curve, config, final policy, and the hybrids' generations) without
     training; the agent holds only the final actor (the CEM mean for the hybrids).
@@ -357,7 +469,10 @@ def load(path: str | Path) -> Run:
     if not run_dir.config_path.exists():
         raise ValueError(f"{run_dir.path} is not a run directory (no config.json)")
     if not (run_dir.is_done() and run_dir.policy_path.exists()):
-        raise ValueError(f"{run_dir.path} is not finished yet (no policy.pt and done): re-run its command to finish it")
+        raise ValueError(
+            f"{run_dir.path} is not finished yet (no policy.pt and done): re-run its "
+            "command to finish it"
+        )
     config = json.loads(run_dir.config_path.read_text())
     env = make_env(config["env"])
     try:
@@ -369,16 +484,31 @@ def load(path: str | Path) -> Run:
 def load_run(run_dir: RunDirectory, config: dict, env: gym.Env) -> Run:
     """A finished run read back from its directory: curve, config and final policy."""
     state = load_trusted(run_dir.policy_path, POLICY_FORMAT)
-    # older runs: without the fields they predate (read as they ran) and the ones since removed
+    # older runs: without the fields they predate (read as they ran) and the ones since
+    # removed
     fields = config_fields(ALGORITHMS[config["algo"]].config)
     config = upgrade_config(config, {*fields, "algo", "env", "steps", "seed", "label"})
-    agent_config, _, _ = build_configs(config["algo"], config["env"], config["steps"], config["seed"], {k: v for k, v in config.items() if k not in ("algo", "env", "steps", "seed", "label")}, config.get("label"))
+    agent_config, _, _ = build_configs(
+        config["algo"],
+        config["env"],
+        config["steps"],
+        config["seed"],
+        {
+            k: v
+            for k, v in config.items()
+            if k not in ("algo", "env", "steps", "seed", "label")
+        },
+        config.get("label"),
+    )
     agent = make_agent(config["algo"], agent_config, env, config["seed"])
     try:
         agent.actor.load_state_dict(state["actor"])
     except (KeyError, RuntimeError) as err:
-        raise CheckpointError(f"{run_dir.policy_path} does not fit this run's actor ({str(err).splitlines()[0][:300]}); "
-                              "it belongs to another network size or another run") from None
+        raise CheckpointError(
+            f"{run_dir.policy_path} does not fit this run's actor "
+            f"({str(err).splitlines()[0][:300]}); it belongs to another network size "
+            "or another run"
+        ) from None
     policy = Policy(lambda o: agent.act(o, explore=False), env.original_action_space)
     generations_path = run_dir.path / "generations.csv"
     generations = pd.read_csv(generations_path) if generations_path.exists() else None

@@ -4,8 +4,9 @@
     erl.save_video(frames, "hopper.mp4")            # or .gif
     python -m erl_lite video runs/cem-sac-Hopper-v5-seed0 --out hopper.mp4
 
-MuJoCo renders off-screen (set ``MUJOCO_GL=egl`` on a machine without a display). The policy
-acts in the env's own action space, as ``Run.policy`` and ``erl.load(...).policy`` do.
+MuJoCo renders off-screen (set ``MUJOCO_GL=egl`` on a machine without a display). The
+policy acts in the env's own action space, as ``Run.policy`` and
+``erl.load(...).policy`` do.
 """
 
 from __future__ import annotations
@@ -21,8 +22,15 @@ import numpy as np
 from .envs import check_env_id
 
 
-def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed: int = 0, max_steps: int = 1000,
-                   width: int = 480, height: int = 360, frame_every: int = 1) -> tuple[list[np.ndarray], float]:
+def render_episode(
+    policy: Callable[[np.ndarray], np.ndarray],
+    env_id: str,
+    seed: int = 0,
+    max_steps: int = 1000,
+    width: int = 480,
+    height: int = 360,
+    frame_every: int = 1,
+) -> tuple[list[np.ndarray], float]:
     """Run one deterministic episode of ``policy`` and return its frames and its return.
 
     Parameters
@@ -38,7 +46,8 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
     width, height : int
         Frame size in pixels.
     frame_every : int
-        Keep every k-th frame (MuJoCo tasks step at 50 to 125 Hz; 2-4 gives a smaller video).
+        Keep every k-th frame (MuJoCo tasks step at 50 to 125 Hz; 2-4 gives a smaller
+        video).
 
     Returns
     -------
@@ -48,11 +57,16 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
     """
     check_env_id(env_id)
     if frame_every < 1 or max_steps < 1:
-        raise ValueError(f"frame_every and max_steps must be positive, got {frame_every} and {max_steps}")
+        raise ValueError(
+            f"frame_every and max_steps must be positive, got {frame_every} and "
+            f"{max_steps}"
+        )
     try:
-        env = gym.make(env_id, render_mode="rgb_array", width=width, height=height)  # MuJoCo's renderer takes a size
+        # MuJoCo's renderer takes a size
+        env = gym.make(env_id, render_mode="rgb_array", width=width, height=height)
     except TypeError:
-        env = gym.make(env_id, render_mode="rgb_array")  # the classic-control tasks draw at their own size
+        # the classic-control tasks draw at their own size
+        env = gym.make(env_id, render_mode="rgb_array")
     try:
         obs, _ = env.reset(seed=seed)
         try:
@@ -71,8 +85,11 @@ def render_episode(policy: Callable[[np.ndarray], np.ndarray], env_id: str, seed
         env.close()
 
 
-def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30) -> Path:
-    """Write ``frames`` to ``path``: an mp4 (H.264, through imageio-ffmpeg) or, for ``.gif``, a gif."""
+def save_video(
+    frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30
+) -> Path:
+    """Write ``frames`` to ``path``: an mp4 (H.264, through imageio-ffmpeg) or, for
+    ``.gif``, a gif."""
     path = Path(path)
     if not frames:
         raise ValueError("no frames to save")
@@ -83,7 +100,14 @@ def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 30)
     if suffix == ".gif":
         imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
     else:
-        imageio.mimsave(path, frames, fps=fps, codec="libx264", macro_block_size=8, ffmpeg_log_level="error")
+        imageio.mimsave(
+            path,
+            frames,
+            fps=fps,
+            codec="libx264",
+            macro_block_size=8,
+            ffmpeg_log_level="error",
+        )
     return path
 
 

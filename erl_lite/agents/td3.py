@@ -2,11 +2,11 @@
 
 Thesis 2.2.5, Algorithm 1. Per mini-batch (s, a, r, s', d) from the replay buffer D:
 
-    a'  = clip(pi'(s') + clip(eps, -c, c), -1, 1),      eps ~ N(0, sigma_target^2)
-    y   = r + gamma (1 - d) min_{i=1,2} Q'_i(s', a')     (clipped double Q)
-    phi_i <- phi_i - lr grad sum_i (Q_i(s, a) - y)^2     (both critics regress on y)
+    a'  = clip(pi'(s') + clip(eps, -c, c), -1, 1),    eps ~ N(0, sigma_target^2)
+    y   = r + gamma (1 - d) min_{i=1,2} Q'_i(s', a')   (clipped double Q)
+    phi_i <- phi_i - lr grad sum_i (Q_i(s, a) - y)^2   (both critics regress on y)
     every d_policy updates:
-        theta <- theta + lr grad Q_1(s, pi(s))            (deterministic policy gradient)
+        theta <- theta + lr grad Q_1(s, pi(s))          (deterministic policy gradient)
         phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta
 """
 
@@ -37,10 +37,12 @@ class TD3Config(OffPolicyConfig):
     batch_size : int, default 256
     buffer_size : int, default 1,000,000
     start_steps : int or None, default None
-        Random warm-up; ``None`` takes the task's value, else 25,000 (eTD3 code; CEM-RL: 10,000).
+        Random warm-up; ``None`` takes the task's value, else 25,000 (eTD3 code; CEM-RL:
+        10,000).
     updates_per_step : int, default 1
     exploration_noise : float, default 0.1
-        Std of the Gaussian noise on the action while collecting: a = clip(pi(s) + N(0, 0.1), -1, 1).
+        Std of the Gaussian noise on the action while collecting: a = clip(pi(s) + N(0,
+        0.1), -1, 1).
     policy_noise : float, default 0.2
         Std of the target policy smoothing noise.
     noise_clip : float, default 0.5
@@ -55,7 +57,8 @@ class TD3Config(OffPolicyConfig):
     policy_delay: int = 2
 
     valid: ClassVar[dict[str, str]] = {
-        "exploration_noise": "[0, inf)", "policy_noise": "[0, inf)", "noise_clip": "[0, inf)", "policy_delay": "[1, inf)",
+        "exploration_noise": "[0, inf)", "policy_noise": "[0, inf)",
+        "noise_clip": "[0, inf)", "policy_delay": "[1, inf)",
     }
 
     paper_start_steps = 25_000
@@ -73,9 +76,11 @@ class TD3(CheckpointMixin):
         Seeds the exploration noise (network initialisation uses torch's global RNG).
     """
 
-    state_parts = ("actor", "critic", "target_actor", "target_critic", "actor_optimizer", "critic_optimizer")
+    state_parts = ("actor", "critic", "target_actor", "target_critic",
+                   "actor_optimizer", "critic_optimizer")
 
-    def __init__(self, obs_dim: int, act_dim: int, config: TD3Config | None = None, seed: int | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: TD3Config | None = None,
+                 seed: int | None = None):
         self.config = config = config or TD3Config()
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         self.critic = TwinQ(obs_dim, act_dim, config.hidden_sizes, n=2)
@@ -87,7 +92,8 @@ class TD3(CheckpointMixin):
         self.num_updates = 0
         # parameter lists, walked once: phi' and theta' with their online phi and theta
         self.actor_params = list(self.actor.parameters())
-        self.target_params = [*self.target_critic.parameters(), *self.target_actor.parameters()]
+        self.target_params = [*self.target_critic.parameters(),
+                              *self.target_actor.parameters()]
         self.online_params = [*self.critic.parameters(), *self.actor.parameters()]
 
     @torch.no_grad()
@@ -95,23 +101,26 @@ class TD3(CheckpointMixin):
         """pi(s), plus N(0, exploration_noise^2) when exploring, clipped to [-1, 1]."""
         action = self.actor(to_tensor(obs)).numpy()
         if explore:
-            action = action + self.rng.normal(0.0, self.config.exploration_noise, size=action.shape)
+            action = action + self.rng.normal(
+                0.0, self.config.exploration_noise, size=action.shape)
         return np.clip(action, -1.0, 1.0)
 
     @torch.no_grad()
     def target(self, batch: Batch) -> torch.Tensor:
-        """The TD target y = r + gamma (1 - d) min_i Q'_i(s', a') with the smoothed target action a'."""
+        """The TD target y = r + gamma (1 - d) min_i Q'_i(s', a') with the smoothed
+        target action a'."""
         cfg = self.config
         # a' = clip(pi'(s') + clip(eps, -c, c), -1, 1),  eps ~ N(0, policy_noise^2)
-        noise = (torch.randn_like(batch.action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+        noise = torch.randn_like(batch.action) * cfg.policy_noise
+        noise = noise.clamp(-cfg.noise_clip, cfg.noise_clip)
         next_action = (self.target_actor(batch.next_obs) + noise).clamp(-1.0, 1.0)
         # y = r + gamma (1 - d) min_i Q'_i(s', a')
         target_q = self.target_critic(batch.next_obs, next_action).min(dim=0).values
         return batch.reward + cfg.gamma * (1.0 - batch.done) * target_q
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """One TD3 update on a mini-batch: the critics, and every ``policy_delay`` updates the
-        actor and the targets. Returns the losses (as tensors)."""
+        """One TD3 update on a mini-batch: the critics, and every ``policy_delay``
+        updates the actor and the targets. Returns the losses (as tensors)."""
         self.num_updates += 1
         losses = {"critic_loss": self.update_critic(batch)}
         if self.num_updates % self.config.policy_delay == 0:
@@ -120,7 +129,8 @@ class TD3(CheckpointMixin):
         return losses
 
     def update_critic(self, batch: Batch) -> torch.Tensor:
-        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2; returns the loss."""
+        """Both critics regress on y: minimise sum_i mean (Q_i(s, a) - y)^2.
+        Returns the loss."""
         y = self.target(batch)
         q = self.critic(batch.obs, batch.action)
         critic_loss = ((q - y) ** 2).mean(dim=1).sum()
@@ -139,11 +149,13 @@ class TD3(CheckpointMixin):
         return actor_loss.detach()
 
     def update_targets(self) -> None:
-        """phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau theta."""
+        """phi'_i <- (1 - tau) phi'_i + tau phi_i,  theta' <- (1 - tau) theta' + tau
+        theta."""
         polyak_update(self.target_params, self.online_params, self.config.tau)
 
     def load_actor(self, flat_params: np.ndarray) -> None:
-        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta, fresh actor optimiser."""
+        """Swap in an actor (CEM-RL, eTD3): actor and target actor <- theta,
+        a fresh actor optimiser."""
         set_flat_params(self.actor, flat_params)
         self.target_actor.load_state_dict(self.actor.state_dict())
         self.actor_optimizer = adam(self.actor.parameters(), self.config.actor_lr)

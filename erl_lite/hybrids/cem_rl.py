@@ -9,7 +9,8 @@ CEM-TD3 adds one shared TD3 critic pair that improves half of them by gradient s
             for the first N/2 actors, one at a time:
                 load it into the TD3 actor and target actor, fresh actor optimiser
                 (2 actor_steps / N) critic updates, then actor_steps actor updates
-                (actor_steps = environment steps of the previous generation; no interaction)
+                (actor_steps = environment steps of the previous generation;
+                 no interaction)
                 write the actor back
         evaluate every actor for one episode (no noise): fitness; transitions -> buffer
         refit CEM on the N/2 best
@@ -67,34 +68,39 @@ class CEMParams(Validated):
     shrink_by_elites: bool = False
 
     valid: ClassVar[dict[str, str]] = {
-        "pop_size": "[2, inf)", "sigma_init": "(0, inf)", "extra_var": "[0, inf)", "extra_var_limit": "[0, inf)",
-        "extra_var_decay": "(0, 1]",
+        "pop_size": "[2, inf)", "sigma_init": "(0, inf)", "extra_var": "[0, inf)",
+        "extra_var_limit": "[0, inf)", "extra_var_decay": "(0, 1]",
     }
 
     def check(self) -> None:
         if self.antithetic and self.pop_size % 2:
-            raise ValueError(f"antithetic sampling needs an even pop_size, got {self.pop_size}")
+            raise ValueError(
+                f"antithetic sampling needs an even pop_size, got {self.pop_size}")
 
 
-def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int, pop_size: int | None = None) -> SepCEM:
+def make_cem(mean: np.ndarray, cfg: CEMParams, seed: int,
+             pop_size: int | None = None) -> SepCEM:
     return SepCEM(
-        mean, sigma_init=cfg.sigma_init, pop_size=pop_size or cfg.pop_size, n_elite=cfg.pop_size // 2,
-        extra_var=cfg.extra_var, extra_var_limit=cfg.extra_var_limit, extra_var_decay=cfg.extra_var_decay,
-        elitism=cfg.elitism, antithetic=cfg.antithetic, shrink_by_elites=cfg.shrink_by_elites, seed=seed,
+        mean, sigma_init=cfg.sigma_init, pop_size=pop_size or cfg.pop_size,
+        n_elite=cfg.pop_size // 2, extra_var=cfg.extra_var,
+        extra_var_limit=cfg.extra_var_limit, extra_var_decay=cfg.extra_var_decay,
+        elitism=cfg.elitism, antithetic=cfg.antithetic,
+        shrink_by_elites=cfg.shrink_by_elites, seed=seed,
     )
 
 
 @dataclass
 class CEMConfig(CEMParams):
-    """Hyperparameters of CEM policy search over a deterministic actor (the book's appendix).
+    """Hyperparameters of CEM policy search over a deterministic actor (the book's
+    appendix).
 
     Attributes
     ----------
     hidden_sizes : tuple of int, default (256, 256)
         The actor whose flattened parameters CEM searches.
     parallel_eval : bool, default True
-        Evaluate the population side by side (one batched forward over N envs) rather than
-        one actor after another; both take the same actions.
+        Evaluate the population side by side (one batched forward over N envs) rather
+        than one actor after another; both take the same actions.
     (and those of CEMParams: pop_size, sigma_init, extra_var, extra_var_limit,
     extra_var_decay, elitism, antithetic, shrink_by_elites)
     """
@@ -118,8 +124,8 @@ class CEMTD3Config(CEMParams, TD3Config):
         generations fill the buffer.
     parallel_eval : bool, default True
         Evaluate the population side by side, as for CEM.
-    (and those of TD3Config and CEMParams; exploration_noise and updates_per_step are unused:
-    the population is evaluated without noise and trained between generations)
+    (and those of TD3Config and CEMParams; exploration_noise and updates_per_step are
+    unused: the population is evaluated without noise and trained between generations)
     """
 
     batch_size: int = 100
@@ -131,32 +137,39 @@ class CEMTD3Config(CEMParams, TD3Config):
 
 
 class CEMRL:
-    """A population of actors searched by sep-CEM, with (CEM-TD3) or without (CEM) a TD3 critic.
+    """A population of actors searched by sep-CEM, with (CEM-TD3) or without (CEM) a TD3
+    critic.
 
-    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy`` runs.
+    ``actor`` holds the CEM mean mu: the policy the curve evaluates and ``Run.policy``
+    runs.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config, seed: int | None = None,
-                 inner: type[GradientAgent] | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, config: CEMConfig | CEMTD3Config,
+                 seed: int | None = None, inner: type[GradientAgent] | None = None):
         self.config = config
         agent_seed, cem_seed = derive_seeds(seed or 0, 2)
-        self.td3 = inner(obs_dim, act_dim, config, seed=agent_seed) if inner is not None else None  # CEM-TD3's TD3
+        # CEM-TD3's TD3
+        self.td3 = (inner(obs_dim, act_dim, config, seed=agent_seed)
+                    if inner is not None else None)
         self.actor = DeterministicActor(obs_dim, act_dim, config.hidden_sizes)
         if self.td3 is not None:
-            self.actor.load_state_dict(self.td3.actor.state_dict())  # mu_0 = the TD3 actor's initialisation
+            # mu_0 = the TD3 actor's initialisation
+            self.actor.load_state_dict(self.td3.actor.state_dict())
         self.cem = make_cem(get_flat_params(self.actor), config, seed=cem_seed)
         self.num_updates = 0  # critic mini-batch updates of the gradient phases so far
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
-        """The CEM mean's action (CEM explores through its population, not through noise)."""
+        """The CEM mean's action (CEM explores through its population, not through
+        noise)."""
         return self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
 
     def sync_mean(self) -> None:
         set_flat_params(self.actor, self.cem.mean)
 
     def state_dict(self) -> dict:
-        state = {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(), "num_updates": self.num_updates}
+        state = {"cem": self.cem.state_dict(), "actor": self.actor.state_dict(),
+                 "num_updates": self.num_updates}
         if self.td3 is not None:
             state["td3"] = self.td3.state_dict()
         return state
@@ -169,8 +182,8 @@ class CEMRL:
             self.td3.load_state_dict(state["td3"])
 
 
-def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuffer, actor_steps: int,
-                          batch_size: int) -> list[int]:
+def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuffer,
+                          actor_steps: int, batch_size: int) -> list[int]:
     """CEM-RL's gradient phase: improve the first N/2 actors of ``population`` in place.
 
     Returns the actor gradient steps each individual received.
@@ -179,7 +192,8 @@ def train_half_population(algo: CEMRL, population: np.ndarray, buffer: ReplayBuf
     n_grad = len(population) // 2
     critic_steps = actor_steps // n_grad  # = 2 actor_steps / N
     for i in range(n_grad):
-        td3.load_actor(population[i])  # actor and target actor <- theta_i, fresh optimiser
+        # actor and target actor <- theta_i, fresh optimiser
+        td3.load_actor(population[i])
         for _ in range(critic_steps):
             td3.update_critic(buffer.sample(batch_size))
             polyak_update(td3.target_critic, td3.critic, td3.config.tau)
@@ -200,7 +214,8 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
     run.track(agent=algo, log=log, **({"buffer": buffer} if buffer is not None else {}))
     act = deterministic(algo)
 
-    def store(i, *transition):  # actor i's transition (s, a, r, s', terminated) into the buffer
+    # actor i's transition (s, a, r, s', terminated) into the buffer
+    def store(i, *transition):
         buffer.add(*transition)
 
     if not run.resumed:
@@ -208,16 +223,19 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
     while run.step < run.steps:
         # 1. sample N actors
         population = algo.cem.ask()
-        # 2. CEM-TD3: gradient steps for the first half, once start_steps steps were made
+        # 2. CEM-TD3: gradient steps for the first half, after start_steps steps
         gradient_steps = [0] * cfg.pop_size
         actor_steps = log.env_steps_of_last_generation()
         if algo.td3 is not None and run.step > cfg.start_steps and actor_steps > 0:
-            gradient_steps = train_half_population(algo, population, buffer, actor_steps, cfg.batch_size)
-        # 3. one episode each (no noise), into the buffer, counted; the budget can cut it short
+            gradient_steps = train_half_population(algo, population, buffer,
+                                                   actor_steps, cfg.batch_size)
+        # 3. one episode each (no noise), into the buffer, counted; the budget may
+        #    cut it short
         seeds = [int(s) for s in run.rng.integers(2**31, size=cfg.pop_size)]
         fitness, lengths, finished = population_episodes(
             algo.actor, population, envs, seeds, parallel=cfg.parallel_eval,
-            on_step=store if buffer is not None else None, max_steps=run.steps - run.step,
+            on_step=store if buffer is not None else None,
+            max_steps=run.steps - run.step,
         )
         run.step += int(lengths.sum())
         # 4. refit on the N/2 best of the complete episodes
@@ -226,7 +244,8 @@ def cem_rl_loop(algo: CEMRL, run: TrainingState) -> pd.DataFrame:
             algo.cem.tell(population[finished], fitness[finished])
             algo.sync_mean()
         individuals = [
-            {"origin": "trained" if g > 0 else "cem", "fitness": f, "env_steps": n, "gradient_steps": g}
+            {"origin": "trained" if g > 0 else "cem", "fitness": f, "env_steps": n,
+             "gradient_steps": g}
             for f, n, g in zip(fitness, lengths, gradient_steps, strict=True)
         ]
         log.add_generation(run.step, individuals, algo.cem, told=finished)

@@ -1,18 +1,21 @@
 """Critic bias of DDPG and TD3: what the critic believes against what really happens.
 
-Trains the library's DDPG (one critic) and TD3 (clipped double Q, target smoothing, delayed
-updates; otherwise the same networks, learning rates, batch and warm-up) on one task, and at
-checkpoints along training runs evaluation episodes of the current deterministic policy. For
-every state s_t of those episodes it records the critic's estimate Q_phi1(s_t, a_t) and the
-true discounted return-to-go sum_{k >= t} gamma^(k - t) r_k (Monte Carlo). A state near the
-end of an episode cut by the time limit has a truncated return-to-go, so such states are left
-out when fewer than ``--horizon`` steps remain (gamma^400 = 0.018 of the tail's value).
+Trains the library's DDPG (one critic) and TD3 (clipped double Q, target smoothing,
+delayed updates; otherwise the same networks, learning rates, batch and warm-up) on one
+task, and at checkpoints along training runs evaluation episodes of the current
+deterministic policy. For every state s_t of those episodes it records the critic's
+estimate Q_phi1(s_t, a_t) and the true discounted return-to-go
+sum_{k >= t} gamma^(k-t) r_k
+(Monte Carlo). A state near the end of an episode cut by the time limit has a
+truncated return-to-go, so such states are left out when fewer than ``--horizon`` steps
+remain (gamma^400 = 0.018 of the tail's value).
 
-    python results/critic-bias/run.py                      # Hopper-v5, 50,000 steps, seed 0
+    python results/critic-bias/run.py  # Hopper-v5, 50,000 steps, seed 0
     python results/critic-bias/run.py --steps 300000 --seeds 0,1,2 --out my.csv
 
-Writes one CSV row per (algo, seed, checkpoint): the mean estimate, the mean true return, their
-difference (the bias), the number of states, and the undiscounted evaluation return.
+Writes one CSV row per (algo, seed, checkpoint): the mean estimate, the mean true
+return, their difference (the bias), the number of states, and the undiscounted
+evaluation return.
 """
 
 from __future__ import annotations
@@ -28,8 +31,17 @@ import torch
 import erl_lite as erl
 
 AGENTS = {"ddpg": (erl.DDPG, erl.DDPGConfig), "td3": (erl.TD3, erl.TD3Config)}
-FIELDS = ["algo", "seed", "steps", "n_states", "q_mean", "mc_mean", "bias",
-          "eval_return", "wall_s"]
+FIELDS = [
+    "algo",
+    "seed",
+    "steps",
+    "n_states",
+    "q_mean",
+    "mc_mean",
+    "bias",
+    "eval_return",
+    "wall_s",
+]
 
 
 def discounted_to_go(rewards: list[float], gamma: float) -> np.ndarray:
@@ -74,9 +86,19 @@ def probe(agent, env_id: str, gamma: float, episodes: int, horizon: int, seed: i
     return q, g, float(np.mean(totals))
 
 
-def train_and_probe(algo: str, env_id: str, steps: int, start_steps: int, every: int,
-                    episodes: int, horizon: int, seed: int, writer, handle) -> None:
-    """The library's off-policy loop (erl_lite.loops.off_policy_loop), by hand, with probes."""
+def train_and_probe(
+    algo: str,
+    env_id: str,
+    steps: int,
+    start_steps: int,
+    every: int,
+    episodes: int,
+    horizon: int,
+    seed: int,
+    writer,
+    handle,
+) -> None:
+    """The library's off-policy loop (erl_lite.loops.off_policy_loop), with probes."""
     cls, config_cls = AGENTS[algo]
     torch.manual_seed(seed)
     env = erl.make_env(env_id)
@@ -101,14 +123,22 @@ def train_and_probe(algo: str, env_id: str, steps: int, start_steps: int, every:
         if terminated or truncated:
             obs, _ = env.reset()
         if t % every == 0:
-            q, g, total = probe(agent, env_id, cfg.gamma, episodes, horizon, 10_000 + seed)
-            writer.writerow({
-                "algo": algo, "seed": seed, "steps": t, "n_states": len(q),
-                "q_mean": float(q.mean()) if len(q) else float("nan"),
-                "mc_mean": float(g.mean()) if len(g) else float("nan"),
-                "bias": float((q - g).mean()) if len(q) else float("nan"),
-                "eval_return": total, "wall_s": round(time.time() - start, 1),
-            })
+            q, g, total = probe(
+                agent, env_id, cfg.gamma, episodes, horizon, 10_000 + seed
+            )
+            writer.writerow(
+                {
+                    "algo": algo,
+                    "seed": seed,
+                    "steps": t,
+                    "n_states": len(q),
+                    "q_mean": float(q.mean()) if len(q) else float("nan"),
+                    "mc_mean": float(g.mean()) if len(g) else float("nan"),
+                    "bias": float((q - g).mean()) if len(q) else float("nan"),
+                    "eval_return": total,
+                    "wall_s": round(time.time() - start, 1),
+                }
+            )
             handle.flush()
 
 
@@ -130,8 +160,18 @@ def main() -> None:
         writer.writeheader()
         for seed in [int(s) for s in args.seeds.split(",")]:
             for algo in args.algos.split(","):
-                train_and_probe(algo, args.env, args.steps, args.start_steps, args.every,
-                                args.episodes, args.horizon, seed, writer, handle)
+                train_and_probe(
+                    algo,
+                    args.env,
+                    args.steps,
+                    args.start_steps,
+                    args.every,
+                    args.episodes,
+                    args.horizon,
+                    seed,
+                    writer,
+                    handle,
+                )
 
 
 if __name__ == "__main__":
