@@ -421,9 +421,6 @@ DIAGRAM_CHAPTERS = [
 ]
 
 
-@pytest.mark.xfail(
-    strict=False, reason="issue 12: the chapters are being given their form"
-)
 def test_algorithm_chapters_have_pseudocode_diagrams_and_exercises(built):
     """Each algorithm chapter: a numbered pseudocode block (sphinx-proof), a diagram
     where asked (Graphviz, SVG), exercises (sphinx-exercise) with a solution, one of
