@@ -15,11 +15,13 @@ run continues exactly as the uninterrupted one would have.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import os
 import re
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -399,63 +401,95 @@ def train(
     eval_env = make_env(env)
     run_dir = RunDirectory(out) if out is not None else None
     try:
-        resume = None
-        if run_dir is not None:
-            # checked against config.json and held by this process
-            status = run_dir.open(config)
-            if status == FINISHED:
-                return load_run(run_dir, config, train_env)
-            if status == RESUME:
-                resume = run_dir.load_checkpoint(algo, config)
-
-        torch.manual_seed(seed)
-        loop_seed, agent_seed = derive_seeds(seed, 2)
-        loop_rng = np.random.default_rng(loop_seed)
-        agent = make_agent(algo, agent_config, train_env, agent_seed)
-        recorder = Recorder(config, eval_config, eval_env, run_dir, progress)
-        recorder.count_updates = lambda: agent.num_updates
-        if resume is not None:
-            recorder.load_state(resume["recorder"])
-            recorder.progress(resume["step"])
-        if tensorboard:
-            recorder.open_tensorboard(
-                run_dir.path / "tensorboard",
-                resume["step"] if resume is not None else 0,
-            )
-        try:
-            state = TrainingState(
-                train_env,
-                lambda: make_env(env),
-                agent_config,
-                recorder,
-                steps,
-                loop_rng,
-                resume,
-            )
-            generations = ALGORITHMS[algo].loop(agent, state)
-        finally:
-            recorder.close()
-        if run_dir is not None:
-            run_dir.save_policy(
-                {"algo": algo, "config": config, "actor": agent.actor.state_dict()}
-            )
-            run_dir.mark_done()
-        policy = Policy(
-            lambda o: agent.act(o, explore=False), train_env.original_action_space
-        )
-        return Run(
-            recorder.curve(),
-            policy,
-            config,
-            agent,
-            run_dir.path if run_dir else None,
-            generations,
-        )
+        with torch_threads():
+            return _train(algo, env, steps, seed, run_dir, progress, tensorboard,
+                          agent_config, eval_config, config, train_env, eval_env)
     finally:
         eval_env.close()
         train_env.close()  # the returned policy keeps only the action space
         if run_dir is not None:
             run_dir.unlock()
+
+
+def torch_threads_wanted() -> int:
+    """torch's intra-op threads for training: ``ERL_LITE_THREADS``, else 1."""
+    value = os.environ.get("ERL_LITE_THREADS", "1")
+    if not value.isdigit() or int(value) < 1:
+        raise ValueError(f"ERL_LITE_THREADS must be a positive integer, got {value!r}")
+    return int(value)
+
+
+@contextlib.contextmanager
+def torch_threads() -> Iterator[None]:
+    """Train with one torch thread (``ERL_LITE_THREADS`` to change), then restore.
+
+    The networks are small: on an idle machine a second thread gains little, and on a
+    busy one the threads wait for each other (a 2,000-step TD3 run on Pendulum took 64 s
+    with 2 threads against 7 s with 1 while the other core was busy).
+    """
+    before = torch.get_num_threads()
+    torch.set_num_threads(torch_threads_wanted())
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _train(algo, env, steps, seed, run_dir, progress, tensorboard, agent_config,
+           eval_config, config, train_env, eval_env) -> Run:
+    """train()'s body, once the configuration is checked and the envs are made."""
+    resume = None
+    if run_dir is not None:
+        # checked against config.json and held by this process
+        status = run_dir.open(config)
+        if status == FINISHED:
+            return load_run(run_dir, config, train_env)
+        if status == RESUME:
+            resume = run_dir.load_checkpoint(algo, config)
+
+    torch.manual_seed(seed)
+    loop_seed, agent_seed = derive_seeds(seed, 2)
+    loop_rng = np.random.default_rng(loop_seed)
+    agent = make_agent(algo, agent_config, train_env, agent_seed)
+    recorder = Recorder(config, eval_config, eval_env, run_dir, progress)
+    recorder.count_updates = lambda: agent.num_updates
+    if resume is not None:
+        recorder.load_state(resume["recorder"])
+        recorder.progress(resume["step"])
+    if tensorboard:
+        recorder.open_tensorboard(
+            run_dir.path / "tensorboard",
+            resume["step"] if resume is not None else 0,
+        )
+    try:
+        state = TrainingState(
+            train_env,
+            lambda: make_env(env),
+            agent_config,
+            recorder,
+            steps,
+            loop_rng,
+            resume,
+        )
+        generations = ALGORITHMS[algo].loop(agent, state)
+    finally:
+        recorder.close()
+    if run_dir is not None:
+        run_dir.save_policy(
+            {"algo": algo, "config": config, "actor": agent.actor.state_dict()}
+        )
+        run_dir.mark_done()
+    policy = Policy(
+        lambda o: agent.act(o, explore=False), train_env.original_action_space
+    )
+    return Run(
+        recorder.curve(),
+        policy,
+        config,
+        agent,
+        run_dir.path if run_dir else None,
+        generations,
+    )
 
 
 def load(path: str | Path) -> Run:

@@ -533,3 +533,28 @@ def test_reinforce_names_the_new_name_of_batch_size():
         "\\(batch_size is now steps_per_update\\); valid: ",
     ):
         erl.train("reinforce", PointEnv, steps=100, batch_size=100, progress=False)
+
+
+class ThreadCountingEnv(PointEnv):
+    """Records torch's intra-op thread count at every step."""
+
+    seen: set[int] = set()
+
+    def step(self, action):
+        ThreadCountingEnv.seen.add(torch.get_num_threads())
+        return super().step(action)
+
+
+def test_training_runs_on_one_torch_thread_and_restores_the_count(monkeypatch):
+    before = torch.get_num_threads()
+    ThreadCountingEnv.seen = set()
+    erl.train("td3", ThreadCountingEnv, steps=120, progress=False, **FAST)
+    assert ThreadCountingEnv.seen == {1}
+    assert torch.get_num_threads() == before
+    monkeypatch.setenv("ERL_LITE_THREADS", "2")
+    ThreadCountingEnv.seen = set()
+    erl.train("td3", ThreadCountingEnv, steps=120, progress=False, **FAST)
+    assert ThreadCountingEnv.seen == {2} and torch.get_num_threads() == before
+    monkeypatch.setenv("ERL_LITE_THREADS", "two")
+    with pytest.raises(ValueError, match="ERL_LITE_THREADS must be a positive integer"):
+        erl.train("td3", ThreadCountingEnv, steps=120, progress=False, **FAST)
