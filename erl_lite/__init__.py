@@ -41,7 +41,15 @@ from .session import EvalConfig, NonFiniteEnvError, NonFiniteError, NonFiniteLos
 from .source import show_source, source_text
 from .stats import Comparison, compare, load_results
 from .sweeps import Outcome, parse_seeds, sweep
-from .training import ALGORITHMS, Policy, Run, load, train, valid_overrides
+from .training import (
+    ALGORITHMS,
+    Policy,
+    Run,
+    load,
+    torch_threads,
+    train,
+    valid_overrides,
+)
 from .video import render_episode, save_video
 
 SCALES = ("smoke", "book", "paper")
@@ -66,5 +74,6 @@ __all__ = [
     "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate",
     "get_flat_params", "make_env", "MuJoCoWarning", "plot_learning_curves",
     "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params",
-    "hyperparameters", "show_source", "source_text", "train", "valid_overrides",
+    "hyperparameters", "show_source", "source_text", "torch_threads", "train",
+    "valid_overrides",
 ]

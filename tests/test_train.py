@@ -558,3 +558,17 @@ def test_training_runs_on_one_torch_thread_and_restores_the_count(monkeypatch):
     monkeypatch.setenv("ERL_LITE_THREADS", "two")
     with pytest.raises(ValueError, match="ERL_LITE_THREADS must be a positive integer"):
         erl.train("td3", ThreadCountingEnv, steps=120, progress=False, **FAST)
+
+
+def test_the_public_thread_context_sets_one_thread_and_restores_on_error(monkeypatch):
+    monkeypatch.delenv("ERL_LITE_THREADS", raising=False)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with pytest.raises(RuntimeError, match="inside"):
+            with erl.torch_threads():
+                assert torch.get_num_threads() == 1
+                raise RuntimeError("inside")
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
