@@ -37,7 +37,13 @@ from .nets import (
 from .plots import curves_over_seeds, plot_learning_curves
 from .rollout import evaluate, run_episode
 from .rundir import CheckpointError, RunLockedError, RunWriteError
-from .session import EvalConfig, NonFiniteEnvError, NonFiniteError, NonFiniteLossError
+from .session import (
+    EvalConfig,
+    NonFiniteEnvError,
+    NonFiniteError,
+    NonFiniteLossError,
+    evaluation_seed,
+)
 from .source import show_source, source_text
 from .stats import Comparison, compare, load_results
 from .sweeps import Outcome, parse_seeds, sweep
@@ -72,6 +78,7 @@ __all__ = [
     "GaussianActor", "NonFiniteEnvError", "NonFiniteError", "NonFiniteLossError",
     "Policy", "Reinforce", "ReinforceConfig", "ReplayBuffer", "Run", "SAC", "SACConfig",
     "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate",
+    "evaluation_seed",
     "get_flat_params", "make_env", "MuJoCoWarning", "plot_learning_curves",
     "curves_over_seeds", "polyak_update", "run_episode", "scale", "set_flat_params",
     "hyperparameters", "show_source", "source_text", "torch_threads", "train",

@@ -75,8 +75,7 @@ class Recorder:
         self.wall_time = 0.0
         self._started = time.perf_counter()
         self.checkpoint_pending = False
-        # the same start states at every evaluation
-        self.eval_seed = 2**20 + 1000 * config["seed"]
+        self.eval_seed = evaluation_seed(config["seed"])
         self.writer = None  # a TensorBoard SummaryWriter, when asked for
         # the agent's gradient updates so far (set by train)
         self.count_updates: Callable[[], int] = lambda: 0
@@ -179,6 +178,17 @@ class Recorder:
         self.bar.close()
         if self.writer is not None:
             self.writer.close()
+
+
+def evaluation_seed(seed: int) -> int:
+    """The reset seed of the first episode of every evaluation of a run seeded ``seed``.
+
+    Episode k of each evaluation starts from
+    ``env.reset(seed=evaluation_seed(seed) + k)``, so every evaluation of a run sees the
+    same start states, and a reader can replay them:
+    ``erl.evaluate(run.policy, env, episodes, seed=evaluation_seed(seed))``.
+    """
+    return 2**20 + 1000 * seed
 
 
 def derive_seeds(seed: int, n: int) -> list[int]:

@@ -572,3 +572,16 @@ def test_the_public_thread_context_sets_one_thread_and_restores_on_error(monkeyp
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_evaluation_seed_replays_the_start_states_of_the_runs_evaluations():
+    run = erl.train("td3", PointEnv, steps=300, seed=3, progress=False, **FAST)
+    mean, _ = erl.evaluate(
+        run.policy, PointEnv(), episodes=FAST["eval_episodes"],
+        seed=erl.evaluation_seed(3),
+    )
+    assert mean == pytest.approx(run.curve["return_mean"].iloc[-1], rel=1e-6)
+    other, _ = erl.evaluate(
+        run.policy, PointEnv(), episodes=FAST["eval_episodes"], seed=0
+    )
+    assert other != pytest.approx(mean, rel=1e-6)
