@@ -14,20 +14,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
-from toy_envs import PointEnv
+from toy_envs import FAST, PointEnv
 
 import erl_lite as erl
 from erl_lite import __main__ as cli
 from erl_lite import rundir
 from erl_lite.stats import final_performance
 
-FAST = dict(
-    hidden_sizes=(16, 16),
-    batch_size=32,
-    start_steps=50,
-    eval_every=100,
-    eval_episodes=2,
-)
 POINT = functools.partial(PointEnv)
 CURVE = ["steps", "return_mean", "return_std"]
 

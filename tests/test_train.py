@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from toy_envs import DiscreteEnv, PointEnv, UnboundedEnv
+from toy_envs import FAST, DiscreteEnv, PointEnv, UnboundedEnv
 
 import erl_lite as erl
 from erl_lite import rundir
@@ -21,14 +21,6 @@ def read_checkpoint(path):
         path, rundir.CHECKPOINT_FORMAT, accepted=rundir.OLD_CHECKPOINT_FORMATS
     )
 
-
-FAST = dict(
-    hidden_sizes=(16, 16),
-    batch_size=32,
-    start_steps=50,
-    eval_every=100,
-    eval_episodes=2,
-)
 
 
 def test_run_contract():

@@ -3,6 +3,15 @@
 import gymnasium as gym
 import numpy as np
 
+#: small networks and a short schedule, for runs of a few hundred steps on PointEnv
+FAST = dict(
+    hidden_sizes=(16, 16),
+    batch_size=32,
+    start_steps=50,
+    eval_every=100,
+    eval_episodes=2,
+)
+
 
 class PointEnv(gym.Env):
     """A point on a line: obs = [x], action moves it by 0.1 a; reward -|x|; 20-step
