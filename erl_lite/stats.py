@@ -275,13 +275,25 @@ class Comparison:
     incomplete: list[str] = field(default_factory=list)
     results: pd.DataFrame | None = None
 
+    def _rows_by_method(self):
+        """The table's rows, method by method in ``ordered_methods`` order, so the
+        wide tables' columns come in that order whichever task lists a method first."""
+        rank = {a: i for i, a in enumerate(ordered_methods(self.table["algo"]))}
+        rows = self.table.sort_values("algo", key=lambda a: a.map(rank), kind="stable")
+        return rows.set_index(["env", "algo"]).iterrows()
+
+    def _frame(self, cells: dict) -> pd.DataFrame:
+        """A wide table from {task: {column: cell}}, the tasks in the table's order."""
+        frame = pd.DataFrame.from_dict(cells, orient="index")
+        return frame.reindex(list(dict.fromkeys(self.table["env"]))).fillna("")
+
     def wide(self, markdown: bool = False) -> pd.DataFrame:
         """The thesis' layout: a row per task, a column per method (mean ± SD, p
         against the reference). The number of runs n is in the column's name where
         every task has the same n of that method, else in each cell."""
         out = {}
         runs = self.table.groupby("algo")["n"].nunique()
-        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
+        for (env, algo), row in self._rows_by_method():
             if row["n"] > 1:
                 cell = f"{row['mean']:.1f} ± {row['sd']:.1f}"
             else:
@@ -296,13 +308,13 @@ class Comparison:
             else:
                 column, cell = algo, f"{cell} (n={int(row['n'])})"
             out.setdefault(env, {})[column] = cell
-        return pd.DataFrame.from_dict(out, orient="index").fillna("")
+        return self._frame(out)
 
     def iqm_wide(self) -> pd.DataFrame:
         """Per task and method: the IQM with its interval, or, with too few runs for
         them, the mean and the range, each labelled (``robust_summary``)."""
         out = {}
-        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
+        for (env, algo), row in self._rows_by_method():
             out.setdefault(env, {})[algo] = robust_summary(
                 int(row["n"]),
                 row["iqm"],
@@ -311,7 +323,7 @@ class Comparison:
                 row["min"],
                 row["max"],
             )
-        return pd.DataFrame.from_dict(out, orient="index").fillna("")
+        return self._frame(out)
 
     def iqm_caption(self) -> str:
         """The heading of ``iqm_wide``: what its cells are at the numbers of runs
@@ -337,7 +349,7 @@ class Comparison:
         length and the gradient updates (means over seeds; "?" for runs that predate
         the record)."""
         out = {}
-        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
+        for (env, algo), row in self._rows_by_method():
             length = f"{row['length']:.0f}" if np.isfinite(row["length"]) else "?"
             if np.isfinite(row["updates"]):
                 updates = f"{row['updates'] / 1000:.0f}k"
@@ -346,7 +358,7 @@ class Comparison:
             out.setdefault(env, {})[algo] = (
                 f"drop {row['drop']:.0f}, length {length}, updates {updates}"
             )
-        return pd.DataFrame.from_dict(out, orient="index").fillna("")
+        return self._frame(out)
 
     def caption(self) -> str:
         episodes = []
