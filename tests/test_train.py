@@ -573,6 +573,15 @@ def test_evaluation_seed_replays_the_start_states_of_the_runs_evaluations():
         seed=erl.evaluation_seed(3),
     )
     assert mean == pytest.approx(run.curve["return_mean"].iloc[-1], rel=1e-6)
+    # on a Gymnasium task, bit for bit: the replay takes the evaluations' action path
+    pendulum = erl.train(
+        "td3", "Pendulum-v1", steps=400, seed=1, progress=False, **FAST
+    )
+    replayed, _ = erl.evaluate(
+        pendulum.policy, "Pendulum-v1", episodes=FAST["eval_episodes"],
+        seed=erl.evaluation_seed(1),
+    )
+    assert replayed == pendulum.curve["return_mean"].iloc[-1]
     other, _ = erl.evaluate(
         run.policy, PointEnv(), episodes=FAST["eval_episodes"], seed=0
     )
