@@ -275,17 +275,14 @@ class Comparison:
     incomplete: list[str] = field(default_factory=list)
     results: pd.DataFrame | None = None
 
-    def _rows_by_method(self):
-        """The table's rows, method by method in ``ordered_methods`` order, so the
-        wide tables' columns come in that order whichever task lists a method first."""
-        rank = {a: i for i, a in enumerate(ordered_methods(self.table["algo"]))}
-        rows = self.table.sort_values("algo", key=lambda a: a.map(rank), kind="stable")
-        return rows.set_index(["env", "algo"]).iterrows()
-
     def _frame(self, cells: dict) -> pd.DataFrame:
-        """A wide table from {task: {column: cell}}, the tasks in the table's order."""
+        """A wide table from {task: {column: cell}}: the tasks in the table's order, the
+        columns (a method, or a method and its n) in ``ordered_methods`` order."""
         frame = pd.DataFrame.from_dict(cells, orient="index")
-        return frame.reindex(list(dict.fromkeys(self.table["env"]))).fillna("")
+        rank = {a: i for i, a in enumerate(ordered_methods(self.table["algo"]))}
+        columns = sorted(frame.columns, key=lambda c: rank[c.split(" (n=")[0]])
+        tasks = list(dict.fromkeys(self.table["env"]))
+        return frame.reindex(index=tasks, columns=columns).fillna("")
 
     def wide(self, markdown: bool = False) -> pd.DataFrame:
         """The thesis' layout: a row per task, a column per method (mean ± SD, p
@@ -293,7 +290,7 @@ class Comparison:
         every task has the same n of that method, else in each cell."""
         out = {}
         runs = self.table.groupby("algo")["n"].nunique()
-        for (env, algo), row in self._rows_by_method():
+        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
             if row["n"] > 1:
                 cell = f"{row['mean']:.1f} ± {row['sd']:.1f}"
             else:
@@ -314,7 +311,7 @@ class Comparison:
         """Per task and method: the IQM with its interval, or, with too few runs for
         them, the mean and the range, each labelled (``robust_summary``)."""
         out = {}
-        for (env, algo), row in self._rows_by_method():
+        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
             out.setdefault(env, {})[algo] = robust_summary(
                 int(row["n"]),
                 row["iqm"],
@@ -349,7 +346,7 @@ class Comparison:
         length and the gradient updates (means over seeds; "?" for runs that predate
         the record)."""
         out = {}
-        for (env, algo), row in self._rows_by_method():
+        for (env, algo), row in self.table.set_index(["env", "algo"]).iterrows():
             length = f"{row['length']:.0f}" if np.isfinite(row["length"]) else "?"
             if np.isfinite(row["updates"]):
                 updates = f"{row['updates'] / 1000:.0f}k"

@@ -172,23 +172,26 @@ def test_tables_as_text_markdown_and_figure(results):
 
 
 def test_wide_tables_order_methods_whatever_task_comes_first(tmp_path):
-    # the first task has only a labelled baseline: the columns still come in the
-    # algorithm table's order, the label after the methods; the tasks keep their order
-    write_run(tmp_path, "sac-2updates", "Hopper-v5", 0, [(0, 0.0), (100, 5.0)], 100)
+    # the first task lacks a method (sac) and has a labelled baseline: the columns
+    # still come in the algorithm table's order, the label after the methods, and
+    # the tasks keep their order
+    for algo, final in [("cem", 4.0), ("td3", 2.0), ("sac-2updates", 5.0)]:
+        write_run(tmp_path, algo, "Hopper-v5", 0, [(0, 0.0), (100, final)], 100)
     for algo, final in [("sac", 3.0), ("td3", 1.0)]:
         write_run(tmp_path, algo, "Walker2d-v5", 0, [(0, 0.0), (100, final)], 100)
     comparison = erl.compare(tmp_path, reference="sac-2updates")
     tasks = list(dict.fromkeys(comparison.table["env"]))
     for table in (comparison.iqm_wide(), comparison.stability_wide()):
-        assert list(table.columns) == ["td3", "sac", "sac-2updates"]
+        assert list(table.columns) == ["td3", "sac", "cem", "sac-2updates"]
         assert sorted(tasks) == ["Hopper-v5", "Walker2d-v5"]
         assert list(table.index) == tasks
     assert list(comparison.wide().columns) == [
         "td3 (n=1)",
         "sac (n=1)",
+        "cem (n=1)",
         "sac-2updates (n=1)",
     ]
-    assert comparison.wide().loc["Hopper-v5", "td3 (n=1)"] == ""
+    assert comparison.wide().loc["Hopper-v5", "sac (n=1)"] == ""
 
 
 def test_iqm_and_its_bootstrap_interval():
