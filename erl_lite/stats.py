@@ -38,9 +38,9 @@ from .training import ALGORITHMS
 ALPHA = 0.05  # the significance level of the marks in the tables
 # trim_mean(x, 0.25) drops int(n / 4) runs at each end: with fewer than 4 it drops none
 IQM_MIN_RUNS = 4
-# the 95% percentile-bootstrap interval of the IQM covers the true value of normal
-# samples 75% of the time at n = 3, 91% at n = 5, 94% at n = 10 (tests/test_stats.py
-# measures it)
+# the nominal 95% percentile-bootstrap interval of the IQM covers the true value of
+# normal samples about 75% of the time at n = 3 and about 90% at n = 5 and n = 10
+# (chapter 10 and tests/test_stats.py measure it)
 CI_MIN_RUNS = 10
 
 CURVE_COLUMNS = ["steps", "return_mean", "length_mean", "updates", "wall_time"]
@@ -329,7 +329,7 @@ class Comparison:
         text = (
             "Interquartile mean (IQM: the mean of the middle half of the runs) with "
             "its "
-            f"95% percentile-bootstrap interval, from n={CI_MIN_RUNS} runs on"
+            f"nominal 95% percentile-bootstrap interval, from n={CI_MIN_RUNS} runs on"
         )
         if counts[0] < CI_MIN_RUNS:
             text += (
