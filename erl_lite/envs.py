@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium.wrappers.utils import rescale_box
 
 EnvSpec = str | Callable[[], gym.Env]
 
@@ -199,8 +200,11 @@ def make_env(env: EnvSpec, seed: int | None = None, rescale: bool = True) -> gym
     return wrapped
 
 
-def to_env_action(action: np.ndarray, space: gym.spaces.Box) -> np.ndarray:
-    """Map an action from [-1, 1] to the bounds of ``space`` (the inverse of the
-    rescaling)."""
-    low, high = space.low, space.high
-    return low + (np.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+def action_map(space: gym.spaces.Box) -> Callable[[np.ndarray], np.ndarray]:
+    """The map of an action from [-1, 1] to the bounds of ``space``: the rescaling
+    wrapper's own (``make_env``), so a mapped action reaches the robot bit for bit as
+    the wrapped env's would, and a replay on the unwrapped env draws the same
+    episode."""
+    unit = np.ones(space.shape, dtype=space.dtype)
+    _, _, from_unit = rescale_box(space, -unit, unit)
+    return lambda action: from_unit(np.clip(action, -1.0, 1.0))

@@ -57,23 +57,14 @@ def evaluate(policy: PolicyFn, env: EnvSpec | gym.Env, episodes: int = 10,
     seed : int
         Seed of the first episode.
 
-    A trained policy (``Run.policy``) on a Gymnasium id or an env callable is run as
-    the library's own evaluations run it: its [-1, 1] action through the rescaling
-    wrapper of ``make_env``. With ``seed=evaluation_seed(run_seed)`` that replays a
-    run's evaluation exactly; rescaling the action by hand instead rounds differently
-    in the last bit, which a chaotic robot (Hopper) turns into a different return.
+    ``Run.policy`` maps its actions as the rescaling wrapper of the run's evaluations
+    does, so ``seed=evaluation_seed(run_seed)`` replays a run's evaluation exactly.
     """
     if episodes <= 0:
         raise ValueError(f"episodes must be a positive integer, got {episodes}")
-    normalized = getattr(policy, "normalized", None)
-    if isinstance(env, gym.Env):
-        instance, act = env, policy
-    elif normalized is not None:
-        instance, act = make_env(env), normalized
-    else:
-        instance, act = make_env(env, rescale=False), policy
+    instance = env if isinstance(env, gym.Env) else make_env(env, rescale=False)
     try:
-        returns, _ = evaluate_episodes(act, instance, episodes, seed)
+        returns, _ = evaluate_episodes(policy, instance, episodes, seed)
     finally:
         if instance is not env:
             instance.close()

@@ -36,7 +36,7 @@ from .agents.ddpg import DDPG, DDPGConfig
 from .agents.reinforce import Reinforce, ReinforceConfig
 from .agents.sac import SAC, SACConfig
 from .agents.td3 import TD3, TD3Config
-from .envs import TASKS, EnvSpec, env_name, make_env, to_env_action
+from .envs import TASKS, EnvSpec, action_map, env_name, make_env
 from .hybrids.cem_rl import CEMRL, CEMConfig, CEMTD3Config, cem_rl_loop
 from .hybrids.erl import ERL, CEMSACConfig, ETD3Config, erl_loop
 from .loops import off_policy_loop, on_policy_loop
@@ -94,11 +94,10 @@ class Policy:
     ):
         self.normalized = act
         self.action_space = action_space
+        self._to_env = action_map(action_space)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return to_env_action(self.normalized(obs), self.action_space).astype(
-            self.action_space.dtype
-        )
+        return self._to_env(self.normalized(obs)).astype(self.action_space.dtype)
 
 
 @dataclass
