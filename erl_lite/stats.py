@@ -245,6 +245,54 @@ def t_tests(values: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
     return float(student), float(welch)
 
 
+def difference_ci(
+    values: np.ndarray, reference: np.ndarray, confidence: float = 0.95
+) -> tuple[float, float, float]:
+    """The difference of the means and its Student confidence interval.
+
+    With pooled variance ``s_p**2 = ((n-1) s_x**2 + (m-1) s_y**2) / (n+m-2)``, the
+    interval is ``mean(x) - mean(y) ± t_{1-a/2, n+m-2} s_p sqrt(1/n + 1/m)``: the
+    interval that excludes 0 exactly when Student's two-sided test gives
+    ``p < 1 - confidence``.
+
+    Returns
+    -------
+    (difference, low, high)
+        ``low`` and ``high`` are nan below two values on either side.
+    """
+    x, y = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    difference = float(x.mean() - y.mean()) if len(x) and len(y) else float("nan")
+    n, m = len(x), len(y)
+    if n < 2 or m < 2:
+        return difference, float("nan"), float("nan")
+    pooled = ((n - 1) * x.var(ddof=1) + (m - 1) * y.var(ddof=1)) / (n + m - 2)
+    quantile = stats.t.ppf(0.5 + confidence / 2, n + m - 2)
+    half = quantile * np.sqrt(pooled * (1 / n + 1 / m))
+    return difference, float(difference - half), float(difference + half)
+
+
+def holm(pvalues) -> np.ndarray:
+    """Holm's step-down adjustment of p-values for testing them all at once.
+
+    The k-th smallest of m p-values becomes ``max_{j <= k} min(1, (m - j + 1) p_(j))``;
+    rejecting where the adjusted p is below alpha keeps the chance of any false
+    rejection among the m tests at or below alpha, whatever their dependence. nan
+    values (tests not made) stay nan and do not count in m.
+    """
+    p = np.asarray(pvalues, dtype=float)
+    adjusted = np.full(p.shape, np.nan)
+    made = np.flatnonzero(~np.isnan(p))
+    order = made[np.argsort(p[made], kind="stable")]
+    m = len(order)
+    running = 0.0
+    for rank, index in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[index]))
+        adjusted[index] = running
+    return adjusted
+
+
 @dataclass
 class Comparison:
     """The result of ``compare``: the tables, and the curves behind them.
@@ -543,7 +591,9 @@ __all__ = [
     "Comparison",
     "IQM_MIN_RUNS",
     "compare",
+    "difference_ci",
     "final_performance",
+    "holm",
     "iqm_with_ci",
     "largest_drop",
     "load_results",

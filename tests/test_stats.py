@@ -15,9 +15,12 @@ import erl_lite as erl
 from erl_lite.stats import (
     CI_MIN_RUNS,
     IQM_MIN_RUNS,
+    difference_ci,
+    holm,
     iqm_with_ci,
     largest_drop,
     robust_summary,
+    t_tests,
 )
 
 matplotlib.use("Agg")
@@ -369,3 +372,32 @@ def test_the_thresholds_the_labels_use():
         return hits / trials
 
     assert coverage(3) < 0.85 and coverage(CI_MIN_RUNS) > 0.88
+
+
+def test_difference_ci_is_the_interval_of_students_test():
+    x, y = np.array([3.0, 5.0, 4.0, 6.0]), np.array([1.0, 2.0, 0.0])
+    difference, low, high = difference_ci(x, y)
+    assert difference == pytest.approx(4.5 - 1.0)
+    # by hand: pooled variance (3 * 5/3 + 2 * 1) / 5 = 1.4, t_{0.975, 5} = 2.5706
+    half = 2.570582 * np.sqrt(1.4 * (1 / 4 + 1 / 3))
+    assert (low, high) == pytest.approx((3.5 - half, 3.5 + half), abs=1e-5)
+    # the interval excludes 0 exactly when Student's p < 0.05, at any level
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a, b = rng.normal(0, 1, 3), rng.normal(1, 1, 3)
+        _, lo, hi = difference_ci(a, b)
+        assert (lo > 0 or hi < 0) == (t_tests(a, b)[0] < 0.05)
+    assert np.isnan(difference_ci(x, [1.0])[1])
+    with pytest.raises(ValueError, match=r"confidence must lie in \(0, 1\)"):
+        difference_ci(x, y, confidence=95)
+
+
+def test_holm_adjusts_step_down_and_skips_tests_not_made():
+    p = [0.01, np.nan, 0.04, 0.03, 0.005]
+    adjusted = holm(p)
+    # sorted 0.005, 0.01, 0.03, 0.04 with m = 4: 0.02, 0.03, 0.06, then max(0.06, 0.04)
+    assert adjusted == pytest.approx([0.03, np.nan, 0.06, 0.06, 0.02], nan_ok=True)
+    # 3 * 0.02 = 0.06 > 2 * 0.021: the step-down keeps the order of the p-values
+    assert holm([0.021, 0.02, 0.5]) == pytest.approx([0.06, 0.06, 0.5])
+    assert holm([0.6, 0.7, 0.8]) == pytest.approx([1.0, 1.0, 1.0])  # and by 1
+    assert holm([]).shape == (0,)
