@@ -27,11 +27,17 @@ Sphinx extension (``_config.yml``), where :func:`setup` calls it and also
   cached in ``_build/.jupyter_cache/smoke``, those of ``book`` in
   ``_build/.jupyter_cache/book``, and a change of scale makes Sphinx read every page
   again (so a page never shows another scale's outputs);
-* sets the per-cell timeout of the scale (:data:`CELL_TIMEOUT`).
+* sets the per-cell timeout of the scale (:data:`CELL_TIMEOUT`);
+* executes again the chapters that read the committed runs under ``results/`` when
+  the folders they name there change (a ``git pull`` that brings new runs): the cache
+  keys a chapter on its code only, and would show the old runs' outputs.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import re
 from pathlib import Path
 
 CELL_TIMEOUT = {"smoke": 300, "book": 600, "paper": None}
@@ -105,6 +111,94 @@ def _configure_build(app, config) -> None:
     )
 
 
+# a code cell naming the runs' folder: Path("..") / "results", "results/..."
+_READS_RESULTS = re.compile(r"""["']results["'/]""")
+
+
+def results_digests(root: str | Path) -> dict[str, str]:
+    """A digest of the files (names and contents) of each folder of ``root/results``;
+    the files directly in it under the key ``""``."""
+    folder = Path(root) / "results"
+    digests = {}
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        relative = path.relative_to(folder)
+        key = relative.parts[0] if len(relative.parts) > 1 else ""
+        digest = digests.setdefault(key, hashlib.sha256())
+        digest.update(relative.as_posix().encode() + b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return {key: digest.hexdigest() for key, digest in digests.items()}
+
+
+def _code(notebook: str | Path) -> str:
+    cells = json.loads(Path(notebook).read_text())["cells"]
+    return "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+
+
+def reads_results(notebook: str | Path) -> bool:
+    """Whether a code cell of the notebook names the ``results`` folder."""
+    return bool(_READS_RESULTS.search(_code(notebook)))
+
+
+def results_read(notebook: str | Path, folders) -> set[str] | None:
+    """The folders of ``results`` among ``folders`` that the notebook's code names as
+    strings ("hopper-v5"); None for all of them, when it names none or does not read
+    ``results`` at all (then: an empty set)."""
+    code = _code(notebook)
+    if not _READS_RESULTS.search(code):
+        return set()
+    named = {
+        f for f in folders if f and re.search(rf"""["']{re.escape(f)}["'/]""", code)
+    }
+    return named or None
+
+
+def stale_after_new_results(
+    root: str | Path, cache_path: str | Path, docnames, previous: dict | None
+) -> tuple[list[str], dict[str, str]]:
+    """The chapters among ``docnames`` (already built) to execute again because the
+    folders of ``results/`` they read differ from the digests ``previous``; their
+    records are removed from the jupyter-cache at ``cache_path``. Returns them and the
+    new digests.
+    """
+    current = results_digests(root)
+    previous = previous if isinstance(previous, dict) else {}
+    changed = {k for k in current.keys() | previous.keys()
+               if current.get(k) != previous.get(k)}
+    if not changed:
+        return [], current
+    stale = []
+    for doc in sorted(docnames):
+        notebook = Path(root) / f"{doc}.ipynb"
+        if not notebook.exists():
+            continue
+        read = results_read(notebook, current.keys() | previous.keys())
+        if read is None or read & changed:
+            stale.append(doc)
+    if stale and Path(cache_path).exists():
+        from jupyter_cache import get_cache
+
+        cache = get_cache(cache_path)
+        paths = {str((Path(root) / f"{doc}.ipynb").resolve()) for doc in stale}
+        for record in cache.list_cache_records():
+            if str(Path(record.uri).resolve()) in paths:
+                cache.remove_cache(record.pk)
+    return stale, current
+
+
+def _outdated_by_results(app, env, added, changed, removed) -> list[str]:
+    from sphinx.util import logging
+
+    stale, env.erl_lite_results_digests = stale_after_new_results(
+        app.srcdir, app.config.nb_execution_cache_path, env.all_docs,
+        getattr(env, "erl_lite_results_digests", None),
+    )
+    if stale:
+        logging.getLogger(__name__).info(
+            f"erl_lite: results/ changed; executing again {', '.join(stale)}"
+        )
+    return stale
+
+
 def setup(app) -> dict:
     """Sphinx extension (``sphinx: extra_extensions: [erl_lite.widgets]`` in
     ``_config.yml``)."""
@@ -112,4 +206,5 @@ def setup(app) -> dict:
     app.add_config_value("erl_lite_scale", "book", "env")
     # before myst-nb reads its settings
     app.connect("config-inited", _configure_build, priority=400)
+    app.connect("env-get-outdated", _outdated_by_results)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

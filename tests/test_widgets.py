@@ -3,7 +3,9 @@ reply nbclient is waiting for (the stall of the widget chapters), and the build'
 per-scale settings."""
 
 import asyncio
+import json
 import time
+from pathlib import Path
 
 import pytest
 import zmq
@@ -111,3 +113,79 @@ def test_the_build_keys_its_cache_on_the_scale(monkeypatch, tmp_path):
     monkeypatch.setenv("ERL_LITE_SCALE", "huge")
     with pytest.raises(ValueError, match="ERL_LITE_SCALE"):
         widgets._configure_build(App(), Config())
+
+
+def write_notebook(path, code):
+    cells = [{"cell_type": "code", "execution_count": None, "id": f"c{i}",
+              "metadata": {}, "outputs": [], "source": source}
+             for i, source in enumerate(code)]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({
+        "cells": cells, "metadata": {"kernelspec": {"name": "python3",
+                                                    "display_name": "Python 3"}},
+        "nbformat": 4, "nbformat_minor": 5}))
+
+
+def test_new_results_execute_again_the_chapters_that_read_them(tmp_path):
+    from jupyter_cache import get_cache
+
+    book = tmp_path / "book"
+    named = book / "10_results.ipynb"  # names the folder it reads
+    write_notebook(named, ['runs = Path("..") / "results" / "hopper-v5"'])
+    every = book / "11_all.ipynb"  # names none: reads them all
+    write_notebook(every, ['erl.load_results(Path("..") / "results")'])
+    other = book / "a.ipynb"
+    write_notebook(other, ["results = 1 + 1", 'print("see results/ for more")'])
+    assert widgets.reads_results(named) and not widgets.reads_results(other)
+    folders = {"hopper-v5", "mujoco-100k"}
+    assert widgets.results_read(named, folders) == {"hopper-v5"}
+    assert widgets.results_read(every, folders) is None
+    assert widgets.results_read(other, folders) == set()
+
+    def write(folder, run, text):
+        (tmp_path / "results" / folder / run).mkdir(parents=True, exist_ok=True)
+        (tmp_path / "results" / folder / run / "curve.csv").write_text(text)
+
+    write("hopper-v5", "td3-seed0", "steps,return_mean\n0,1.0\n")
+    write("mujoco-100k", "td3-seed0", "steps,return_mean\n0,1.0\n")
+    cache_path = tmp_path / "_build" / ".jupyter_cache" / "book"
+    cache = get_cache(cache_path)
+    for notebook in (named, every, other):
+        cache.cache_notebook_file(notebook, check_validity=False)
+    docs = ["book/10_results", "book/11_all", "book/a"]
+
+    def cached():
+        return sorted(Path(r.uri).name for r in cache.list_cache_records())
+
+    # the first build: nothing was built before, nothing to execute again
+    stale, digests = widgets.stale_after_new_results(tmp_path, cache_path, [], None)
+    assert stale == [] and set(digests) == folders
+    # an unchanged results/: nothing
+    assert widgets.stale_after_new_results(tmp_path, cache_path, docs, digests) == (
+        [], digests)
+    # a new run in a folder the first chapter does not name: the second only
+    write("mujoco-100k", "sac-seed0", "x")
+    stale, digests = widgets.stale_after_new_results(
+        tmp_path, cache_path, docs, digests)
+    assert stale == ["book/11_all"]
+    assert cached() == ["10_results.ipynb", "a.ipynb"]
+    # a run's curve grows in the folder it names: the first, and its outputs are gone
+    write("hopper-v5", "td3-seed0", "steps,return_mean\n0,1.0\n5000,2.0\n")
+    stale, digests = widgets.stale_after_new_results(
+        tmp_path, cache_path, docs, digests)
+    assert stale == ["book/10_results", "book/11_all"]
+    assert cached() == ["a.ipynb"]
+    # a folder that appears is a change of that folder
+    write("hopper-v5-more", "cem-seed0", "x")
+    write_notebook(named, ['SOURCES = ["hopper-v5", "hopper-v5-more"]',
+                           'Path("..") / "results"'])
+    assert widgets.stale_after_new_results(
+        tmp_path, cache_path, ["book/10_results"], digests)[0] == ["book/10_results"]
+
+
+def test_the_chapters_that_read_results_are_those_running_md_names():
+    book = Path(__file__).resolve().parent.parent / "book"
+    readers = sorted(p.name for p in book.glob("*.ipynb") if widgets.reads_results(p))
+    assert readers == ["04_td3.ipynb", "09_cem_sac.ipynb", "10_results.ipynb",
+                       "11_full_protocol.ipynb"]
+    assert "(chapters 4, 9, 10 and 11)" in (book / "running.md").read_text()
