@@ -152,45 +152,54 @@ def results_read(notebook: str | Path, folders) -> set[str] | None:
     return named or None
 
 
+RESULTS_RECORD = "erl_lite_results.json"
+"""The file, in the execution cache's folder, that holds the digests of ``results/``'s
+folders as the cached chapters last saw them."""
+
+
 def stale_after_new_results(
-    root: str | Path, cache_path: str | Path, docnames, previous: dict | None
-) -> tuple[list[str], dict[str, str]]:
-    """The chapters among ``docnames`` (already built) to execute again because the
-    folders of ``results/`` they read differ from the digests ``previous``; their
-    records are removed from the jupyter-cache at ``cache_path``. Returns them and the
-    new digests.
+    root: str | Path, cache_path: str | Path, docnames
+) -> list[str]:
+    """The chapters among ``docnames`` to read again because a folder of ``results/``
+    that they read differs from the digests recorded in the cache at ``cache_path``.
+
+    The cached outputs of every notebook that reads such a folder are dropped, whether
+    Sphinx knows the page or not (a build with ``--all`` starts without pages), and the
+    new digests are recorded.
     """
     current = results_digests(root)
-    previous = previous if isinstance(previous, dict) else {}
+    record = Path(cache_path) / RESULTS_RECORD
+    previous = json.loads(record.read_text()) if record.exists() else {}
     changed = {k for k in current.keys() | previous.keys()
                if current.get(k) != previous.get(k)}
     if not changed:
-        return [], current
-    stale = []
-    for doc in sorted(docnames):
-        notebook = Path(root) / f"{doc}.ipynb"
-        if not notebook.exists():
-            continue
-        read = results_read(notebook, current.keys() | previous.keys())
-        if read is None or read & changed:
-            stale.append(doc)
-    if stale and Path(cache_path).exists():
+        return []
+    folders = current.keys() | previous.keys()
+
+    def stale(notebook: Path) -> bool:
+        read = results_read(notebook, folders)
+        return read is None or bool(read & changed)
+
+    pages = [doc for doc in sorted(docnames)
+             if (Path(root) / f"{doc}.ipynb").exists()
+             and stale(Path(root) / f"{doc}.ipynb")]
+    if (Path(cache_path) / "global.db").exists():
         from jupyter_cache import get_cache
 
         cache = get_cache(cache_path)
-        paths = {str((Path(root) / f"{doc}.ipynb").resolve()) for doc in stale}
-        for record in cache.list_cache_records():
-            if str(Path(record.uri).resolve()) in paths:
-                cache.remove_cache(record.pk)
-    return stale, current
+        for cached in cache.list_cache_records():
+            if Path(cached.uri).exists() and stale(Path(cached.uri)):
+                cache.remove_cache(cached.pk)
+    record.parent.mkdir(parents=True, exist_ok=True)
+    record.write_text(json.dumps(current, indent=1, sort_keys=True) + "\n")
+    return pages
 
 
 def _outdated_by_results(app, env, added, changed, removed) -> list[str]:
     from sphinx.util import logging
 
-    stale, env.erl_lite_results_digests = stale_after_new_results(
-        app.srcdir, app.config.nb_execution_cache_path, env.all_docs,
-        getattr(env, "erl_lite_results_digests", None),
+    stale = stale_after_new_results(
+        app.srcdir, app.config.nb_execution_cache_path, env.all_docs
     )
     if stale:
         logging.getLogger(__name__).info(

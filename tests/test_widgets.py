@@ -149,38 +149,39 @@ def test_new_results_execute_again_the_chapters_that_read_them(tmp_path):
     write("hopper-v5", "td3-seed0", "steps,return_mean\n0,1.0\n")
     write("mujoco-100k", "td3-seed0", "steps,return_mean\n0,1.0\n")
     cache_path = tmp_path / "_build" / ".jupyter_cache" / "book"
+    docs = ["book/10_results", "book/11_all", "book/a"]
+
+    # the first build: no cache yet, nothing to execute again; the digests are kept
+    assert widgets.stale_after_new_results(tmp_path, cache_path, []) == []
+    record = json.loads((cache_path / widgets.RESULTS_RECORD).read_text())
+    assert set(record) == folders
     cache = get_cache(cache_path)
     for notebook in (named, every, other):
         cache.cache_notebook_file(notebook, check_validity=False)
-    docs = ["book/10_results", "book/11_all", "book/a"]
 
     def cached():
         return sorted(Path(r.uri).name for r in cache.list_cache_records())
 
-    # the first build: nothing was built before, nothing to execute again
-    stale, digests = widgets.stale_after_new_results(tmp_path, cache_path, [], None)
-    assert stale == [] and set(digests) == folders
     # an unchanged results/: nothing
-    assert widgets.stale_after_new_results(tmp_path, cache_path, docs, digests) == (
-        [], digests)
+    assert widgets.stale_after_new_results(tmp_path, cache_path, docs) == []
+    assert len(cached()) == 3
     # a new run in a folder the first chapter does not name: the second only
     write("mujoco-100k", "sac-seed0", "x")
-    stale, digests = widgets.stale_after_new_results(
-        tmp_path, cache_path, docs, digests)
-    assert stale == ["book/11_all"]
+    assert widgets.stale_after_new_results(tmp_path, cache_path, docs) == [
+        "book/11_all"]
     assert cached() == ["10_results.ipynb", "a.ipynb"]
-    # a run's curve grows in the folder it names: the first, and its outputs are gone
+    # a run's curve grows in the folder it names: the first, and its outputs are gone,
+    # also when Sphinx starts without pages (a build with --all)
     write("hopper-v5", "td3-seed0", "steps,return_mean\n0,1.0\n5000,2.0\n")
-    stale, digests = widgets.stale_after_new_results(
-        tmp_path, cache_path, docs, digests)
-    assert stale == ["book/10_results", "book/11_all"]
+    assert widgets.stale_after_new_results(tmp_path, cache_path, []) == []
     assert cached() == ["a.ipynb"]
+    assert widgets.stale_after_new_results(tmp_path, cache_path, docs) == []
     # a folder that appears is a change of that folder
     write("hopper-v5-more", "cem-seed0", "x")
     write_notebook(named, ['SOURCES = ["hopper-v5", "hopper-v5-more"]',
                            'Path("..") / "results"'])
     assert widgets.stale_after_new_results(
-        tmp_path, cache_path, ["book/10_results"], digests)[0] == ["book/10_results"]
+        tmp_path, cache_path, ["book/10_results"]) == ["book/10_results"]
 
 
 def test_the_chapters_that_read_results_are_those_running_md_names():
