@@ -185,6 +185,20 @@ def largest_drop(returns) -> float:
     return float(np.max(np.maximum.accumulate(returns) - returns))
 
 
+def drop_at(steps, returns, at) -> float:
+    """The largest drop of a curve read only at the steps ``at``: at each, its last
+    evaluation at or before it (steps before the first evaluation are skipped).
+
+    A curve evaluated often, read at the evaluation steps of one evaluated rarely, has
+    as many chances as the other to show a dip (``largest_drop`` grows with them).
+    """
+    steps, returns = np.asarray(steps), np.asarray(returns, dtype=float)
+    if steps.shape != returns.shape or np.any(np.diff(steps) < 0):
+        raise ValueError("steps and returns must be 1-D of one length, steps sorted")
+    index = np.searchsorted(steps, np.asarray(at), side="right") - 1
+    return largest_drop(returns[index[index >= 0]])
+
+
 def iqm_with_ci(
     values: np.ndarray, confidence: float = 0.95, resamples: int = 10_000, seed: int = 0
 ) -> tuple[float, float, float]:
@@ -592,6 +606,7 @@ __all__ = [
     "IQM_MIN_RUNS",
     "compare",
     "difference_ci",
+    "drop_at",
     "final_performance",
     "holm",
     "iqm_with_ci",

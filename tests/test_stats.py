@@ -16,6 +16,7 @@ from erl_lite.stats import (
     CI_MIN_RUNS,
     IQM_MIN_RUNS,
     difference_ci,
+    drop_at,
     holm,
     iqm_with_ci,
     largest_drop,
@@ -401,3 +402,18 @@ def test_holm_adjusts_step_down_and_skips_tests_not_made():
     assert holm([0.021, 0.02, 0.5]) == pytest.approx([0.06, 0.06, 0.5])
     assert holm([0.6, 0.7, 0.8]) == pytest.approx([1.0, 1.0, 1.0])  # and by 1
     assert holm([]).shape == (0,)
+
+
+def test_drop_at_reads_the_curve_at_other_steps():
+    steps = [0, 5000, 10000, 15000, 20000]
+    returns = [0.0, 50.0, 10.0, 60.0, 55.0]
+    assert largest_drop(returns) == 40.0
+    # at 12,000 the last evaluation is 10,000's; at 4,000, 0's; the dip is seen
+    assert drop_at(steps, returns, [4000, 7000, 12000, 20000]) == 40.0
+    # read only where the dip is not: 0, 50, 60, 55
+    assert drop_at(steps, returns, [0, 9999, 15000, 20000]) == 5.0
+    # a step before the first evaluation reads nothing
+    assert drop_at([1000, 2000], [3.0, 1.0], [500, 2500]) == 0.0
+    assert np.isnan(drop_at([1000], [3.0], [500]))
+    with pytest.raises(ValueError, match="steps sorted"):
+        drop_at([5000, 0], [1.0, 2.0], [0])
