@@ -186,16 +186,23 @@ def largest_drop(returns) -> float:
 
 
 def drop_at(steps, returns, at) -> float:
-    """The largest drop of a curve read only at the steps ``at``: at each, its last
-    evaluation at or before it (steps before the first evaluation are skipped).
+    """The largest drop of a curve read only at the steps ``at`` (in any order): at
+    each, its last evaluation at or before it; steps before the first evaluation read
+    nothing, and nan is returned if none reads anything.
 
     A curve evaluated often, read at the evaluation steps of one evaluated rarely, has
     as many chances as the other to show a dip (``largest_drop`` grows with them).
     """
     steps, returns = np.asarray(steps), np.asarray(returns, dtype=float)
-    if steps.shape != returns.shape or np.any(np.diff(steps) < 0):
-        raise ValueError("steps and returns must be 1-D of one length, steps sorted")
-    index = np.searchsorted(steps, np.asarray(at), side="right") - 1
+    at = np.sort(np.asarray(at))
+    if steps.ndim != 1 or steps.shape != returns.shape or at.ndim != 1:
+        raise ValueError(
+            "steps, returns and at must be 1-D, steps and returns of one length; got "
+            f"shapes {steps.shape}, {returns.shape}, {at.shape}"
+        )
+    if np.any(np.diff(steps) < 0):
+        raise ValueError("steps must be sorted in increasing order")
+    index = np.searchsorted(steps, at, side="right") - 1
     return largest_drop(returns[index[index >= 0]])
 
 
@@ -296,6 +303,8 @@ def holm(pvalues) -> np.ndarray:
     values (tests not made) stay nan and do not count in m.
     """
     p = np.asarray(pvalues, dtype=float)
+    if p.ndim != 1:
+        raise ValueError(f"pvalues must be 1-D, got shape {p.shape}")
     adjusted = np.full(p.shape, np.nan)
     made = np.flatnonzero(~np.isnan(p))
     order = made[np.argsort(p[made], kind="stable")]

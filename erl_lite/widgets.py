@@ -35,6 +35,7 @@ Sphinx extension (``_config.yml``), where :func:`setup` calls it and also
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import re
@@ -111,16 +112,18 @@ def _configure_build(app, config) -> None:
     )
 
 
-# a code cell naming the runs' folder: Path("..") / "results", "results/..."
-_READS_RESULTS = re.compile(r"""["']results["'/]""")
+# a code cell naming the runs' folder: Path("..") / "results", "../results/hopper-v5"
+_READS_RESULTS = re.compile(r"""["'/\\]results["'/\\]""")
 
 
 def results_digests(root: str | Path) -> dict[str, str]:
-    """A digest of the files (names and contents) of each folder of ``root/results``;
-    the files directly in it under the key ``""``."""
+    """A digest of the files (names and contents) of each folder of ``root/results``,
+    the files directly in it under the key ``""``; the READMEs (``*.md``) left out, as
+    no chapter computes from them."""
     folder = Path(root) / "results"
     digests = {}
-    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+    files = (p for p in folder.rglob("*") if p.is_file() and p.suffix != ".md")
+    for path in sorted(files):
         relative = path.relative_to(folder)
         key = relative.parts[0] if len(relative.parts) > 1 else ""
         digest = digests.setdefault(key, hashlib.sha256())
@@ -129,43 +132,55 @@ def results_digests(root: str | Path) -> dict[str, str]:
     return {key: digest.hexdigest() for key, digest in digests.items()}
 
 
-def _code(notebook: str | Path) -> str:
-    cells = json.loads(Path(notebook).read_text())["cells"]
-    return "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+def _code(notebook) -> str:
+    """The code cells of a notebook: a path to an .ipynb file, or a notebook read."""
+    if isinstance(notebook, (str, Path)):
+        notebook = json.loads(Path(notebook).read_text(encoding="utf-8"))
+    return "\n".join(
+        "".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code"
+    )
 
 
-def reads_results(notebook: str | Path) -> bool:
+def reads_results(notebook) -> bool:
     """Whether a code cell of the notebook names the ``results`` folder."""
     return bool(_READS_RESULTS.search(_code(notebook)))
 
 
-def results_read(notebook: str | Path, folders) -> set[str] | None:
-    """The folders of ``results`` among ``folders`` that the notebook's code names as
-    strings ("hopper-v5"); None for all of them, when it names none or does not read
-    ``results`` at all (then: an empty set)."""
+def results_read(notebook, folders) -> set[str] | None:
+    """The folders of ``results`` that the notebook's code reads: an empty set if it
+    does not name ``results``; those of ``folders`` it names as strings ("hopper-v5",
+    "../results/hopper-v5"); None, meaning every folder, if it names none of them."""
     code = _code(notebook)
     if not _READS_RESULTS.search(code):
         return set()
     named = {
-        f for f in folders if f and re.search(rf"""["']{re.escape(f)}["'/]""", code)
+        f for f in folders
+        if f and re.search(rf"""["'/\\]{re.escape(f)}["'/\\]""", code)
     }
     return named or None
 
 
 RESULTS_RECORD = "erl_lite_results.json"
 """The file, in the execution cache's folder, that holds the digests of ``results/``'s
-folders as the cached chapters last saw them."""
+folders as the cached chapters last saw them (written when a build has succeeded)."""
 
 
 def stale_after_new_results(
     root: str | Path, cache_path: str | Path, docnames
-) -> list[str]:
-    """The chapters among ``docnames`` to read again because a folder of ``results/``
-    that they read differs from the digests recorded in the cache at ``cache_path``.
+) -> tuple[list[str], list[str], dict[str, str]]:
+    """What a change under ``results/`` makes stale, since the digests recorded in the
+    cache at ``cache_path``.
 
-    The cached outputs of every notebook that reads such a folder are dropped, whether
-    Sphinx knows the page or not (a build with ``--all`` starts without pages), and the
-    new digests are recorded.
+    Drops from the cache every record whose notebook (as it was cached) reads a folder
+    that changed, and every record of a notebook that no longer exists, whether Sphinx
+    knows the page or not (a build with ``--all`` starts without pages).
+
+    Returns
+    -------
+    (pages, dropped, digests)
+        The pages among ``docnames`` to read again, the notebooks whose records were
+        dropped, and the current digests (for ``record_results`` once the build has
+        succeeded).
     """
     current = results_digests(root)
     record = Path(cache_path) / RESULTS_RECORD
@@ -173,39 +188,63 @@ def stale_after_new_results(
     changed = {k for k in current.keys() | previous.keys()
                if current.get(k) != previous.get(k)}
     if not changed:
-        return []
+        return [], [], current
     folders = current.keys() | previous.keys()
 
-    def stale(notebook: Path) -> bool:
+    def stale(notebook) -> bool:
         read = results_read(notebook, folders)
         return read is None or bool(read & changed)
 
     pages = [doc for doc in sorted(docnames)
              if (Path(root) / f"{doc}.ipynb").exists()
              and stale(Path(root) / f"{doc}.ipynb")]
+    dropped = []
     if (Path(cache_path) / "global.db").exists():
         from jupyter_cache import get_cache
 
         cache = get_cache(cache_path)
         for cached in cache.list_cache_records():
-            if Path(cached.uri).exists() and stale(Path(cached.uri)):
-                cache.remove_cache(cached.pk)
+            # judged by the code it was cached with; a record the cache cannot read
+            # back is dropped too
+            try:
+                drop = not Path(cached.uri).exists() or stale(
+                    cache.get_cache_bundle(cached.pk).nb)
+            except (KeyError, ValueError, OSError):
+                drop = True
+            if drop:
+                with contextlib.suppress(KeyError, OSError):
+                    cache.remove_cache(cached.pk)
+                dropped.append(cached.uri)
+    return pages, sorted(set(dropped)), current
+
+
+def record_results(cache_path: str | Path, digests: dict[str, str]) -> None:
+    """Record the digests the cached chapters now reflect."""
+    record = Path(cache_path) / RESULTS_RECORD
     record.parent.mkdir(parents=True, exist_ok=True)
-    record.write_text(json.dumps(current, indent=1, sort_keys=True) + "\n")
-    return pages
+    record.write_text(json.dumps(digests, indent=1, sort_keys=True) + "\n")
 
 
 def _outdated_by_results(app, env, added, changed, removed) -> list[str]:
     from sphinx.util import logging
 
-    stale = stale_after_new_results(
-        app.srcdir, app.config.nb_execution_cache_path, env.all_docs
+    cache_path = app.config.nb_execution_cache_path
+    pages, dropped, app.erl_lite_results = stale_after_new_results(
+        app.srcdir, cache_path, env.all_docs
     )
-    if stale:
+    if dropped or pages:
+        names = sorted({Path(uri).stem for uri in dropped} | {
+            Path(doc).name for doc in pages})
         logging.getLogger(__name__).info(
-            f"erl_lite: results/ changed; executing again {', '.join(stale)}"
+            f"erl_lite: results/ changed; executing again {', '.join(names)}"
         )
-    return stale
+    return pages
+
+
+def _record_results(app, exception) -> None:
+    # only after a build that succeeded: an interrupted one has not executed them all
+    if exception is None and getattr(app, "erl_lite_results", None) is not None:
+        record_results(app.config.nb_execution_cache_path, app.erl_lite_results)
 
 
 def setup(app) -> dict:
@@ -216,4 +255,5 @@ def setup(app) -> dict:
     # before myst-nb reads its settings
     app.connect("config-inited", _configure_build, priority=400)
     app.connect("env-get-outdated", _outdated_by_results)
+    app.connect("build-finished", _record_results)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -382,12 +382,13 @@ def test_difference_ci_is_the_interval_of_students_test():
     # by hand: pooled variance (3 * 5/3 + 2 * 1) / 5 = 1.4, t_{0.975, 5} = 2.5706
     half = 2.570582 * np.sqrt(1.4 * (1 / 4 + 1 / 3))
     assert (low, high) == pytest.approx((3.5 - half, 3.5 + half), abs=1e-5)
-    # the interval excludes 0 exactly when Student's p < 0.05, at any level
+    # the interval excludes 0 exactly when Student's p < 1 - confidence
     rng = np.random.default_rng(0)
-    for _ in range(200):
-        a, b = rng.normal(0, 1, 3), rng.normal(1, 1, 3)
-        _, lo, hi = difference_ci(a, b)
-        assert (lo > 0 or hi < 0) == (t_tests(a, b)[0] < 0.05)
+    for confidence in (0.8, 0.95, 0.99):
+        for _ in range(100):
+            a, b = rng.normal(0, 1, 3), rng.normal(1, 1, 4)
+            _, lo, hi = difference_ci(a, b, confidence)
+            assert (lo > 0 or hi < 0) == (t_tests(a, b)[0] < 1 - confidence)
     assert np.isnan(difference_ci(x, [1.0])[1])
     with pytest.raises(ValueError, match=r"confidence must lie in \(0, 1\)"):
         difference_ci(x, y, confidence=95)
@@ -402,6 +403,8 @@ def test_holm_adjusts_step_down_and_skips_tests_not_made():
     assert holm([0.021, 0.02, 0.5]) == pytest.approx([0.06, 0.06, 0.5])
     assert holm([0.6, 0.7, 0.8]) == pytest.approx([1.0, 1.0, 1.0])  # and by 1
     assert holm([]).shape == (0,)
+    with pytest.raises(ValueError, match="pvalues must be 1-D"):
+        holm([[0.01, 0.02]])
 
 
 def test_drop_at_reads_the_curve_at_other_steps():
@@ -415,5 +418,9 @@ def test_drop_at_reads_the_curve_at_other_steps():
     # a step before the first evaluation reads nothing
     assert drop_at([1000, 2000], [3.0, 1.0], [500, 2500]) == 0.0
     assert np.isnan(drop_at([1000], [3.0], [500]))
-    with pytest.raises(ValueError, match="steps sorted"):
+    # the order of the steps asked does not matter
+    assert drop_at([0, 1, 2], [0.0, 10.0, 5.0], [2, 1]) == 5.0
+    with pytest.raises(ValueError, match="steps must be sorted"):
         drop_at([5000, 0], [1.0, 2.0], [0])
+    with pytest.raises(ValueError, match="must be 1-D"):
+        drop_at([[0, 1]], [[1.0, 2.0]], [0])

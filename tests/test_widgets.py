@@ -133,28 +133,38 @@ def test_new_results_execute_again_the_chapters_that_read_them(tmp_path):
     named = book / "10_results.ipynb"  # names the folder it reads
     write_notebook(named, ['runs = Path("..") / "results" / "hopper-v5"'])
     every = book / "11_all.ipynb"  # names none: reads them all
-    write_notebook(every, ['erl.load_results(Path("..") / "results")'])
+    write_notebook(every, ['erl.load_results(Path("../results"))'])
     other = book / "a.ipynb"
     write_notebook(other, ["results = 1 + 1", 'print("see results/ for more")'])
     assert widgets.reads_results(named) and not widgets.reads_results(other)
-    folders = {"hopper-v5", "mujoco-100k"}
+    folders = {"hopper-v5", "hopper-v5-more", "mujoco-100k"}
     assert widgets.results_read(named, folders) == {"hopper-v5"}
     assert widgets.results_read(every, folders) is None
     assert widgets.results_read(other, folders) == set()
+    slashed = {"cells": [{"cell_type": "code",
+                          "source": 'x = "../results/mujoco-100k"'}]}
+    assert widgets.results_read(slashed, folders) == {"mujoco-100k"}
 
-    def write(folder, run, text):
+    def write(folder, run, text, name="curve.csv"):
         (tmp_path / "results" / folder / run).mkdir(parents=True, exist_ok=True)
-        (tmp_path / "results" / folder / run / "curve.csv").write_text(text)
+        (tmp_path / "results" / folder / run / name).write_text(text)
 
     write("hopper-v5", "td3-seed0", "steps,return_mean\n0,1.0\n")
     write("mujoco-100k", "td3-seed0", "steps,return_mean\n0,1.0\n")
     cache_path = tmp_path / "_build" / ".jupyter_cache" / "book"
     docs = ["book/10_results", "book/11_all", "book/a"]
 
+    def build(pages):
+        """What a build's hooks do: drop, then record once it succeeded."""
+        stale, dropped, digests = widgets.stale_after_new_results(
+            tmp_path, cache_path, pages)
+        widgets.record_results(cache_path, digests)
+        return stale, [Path(uri).name for uri in dropped]
+
     # the first build: no cache yet, nothing to execute again; the digests are kept
-    assert widgets.stale_after_new_results(tmp_path, cache_path, []) == []
+    assert build([]) == ([], [])
     record = json.loads((cache_path / widgets.RESULTS_RECORD).read_text())
-    assert set(record) == folders
+    assert set(record) == {"hopper-v5", "mujoco-100k"}
     cache = get_cache(cache_path)
     for notebook in (named, every, other):
         cache.cache_notebook_file(notebook, check_validity=False)
@@ -162,26 +172,35 @@ def test_new_results_execute_again_the_chapters_that_read_them(tmp_path):
     def cached():
         return sorted(Path(r.uri).name for r in cache.list_cache_records())
 
-    # an unchanged results/: nothing
-    assert widgets.stale_after_new_results(tmp_path, cache_path, docs) == []
+    # an unchanged results/, or a README edited: nothing
+    write("mujoco-100k", "", "# notes", name="README.md")
+    assert build(docs) == ([], [])
     assert len(cached()) == 3
     # a new run in a folder the first chapter does not name: the second only
     write("mujoco-100k", "sac-seed0", "x")
-    assert widgets.stale_after_new_results(tmp_path, cache_path, docs) == [
-        "book/11_all"]
+    assert build(docs) == (["book/11_all"], ["11_all.ipynb"])
     assert cached() == ["10_results.ipynb", "a.ipynb"]
-    # a run's curve grows in the folder it names: the first, and its outputs are gone,
-    # also when Sphinx starts without pages (a build with --all)
+    # an interrupted build records nothing: the next one finds the change again
     write("hopper-v5", "td3-seed0", "steps,return_mean\n0,1.0\n5000,2.0\n")
-    assert widgets.stale_after_new_results(tmp_path, cache_path, []) == []
+    assert widgets.stale_after_new_results(tmp_path, cache_path, docs)[0] == [
+        "book/10_results", "book/11_all"]
+    cache.cache_notebook_file(named, check_validity=False)
+    # a Sphinx without pages (--all) still drops the outputs
+    assert build([]) == ([], ["10_results.ipynb"])
     assert cached() == ["a.ipynb"]
-    assert widgets.stale_after_new_results(tmp_path, cache_path, docs) == []
-    # a folder that appears is a change of that folder
+    assert build(docs) == ([], [])
+    # a folder that appears: not for a chapter that names only "hopper-v5", but for one
+    # that names it
     write("hopper-v5-more", "cem-seed0", "x")
+    assert build(["book/10_results"]) == ([], [])
+    write("hopper-v5-more", "cem-seed1", "x")
     write_notebook(named, ['SOURCES = ["hopper-v5", "hopper-v5-more"]',
                            'Path("..") / "results"'])
-    assert widgets.stale_after_new_results(
-        tmp_path, cache_path, ["book/10_results"]) == ["book/10_results"]
+    assert build(["book/10_results"]) == (["book/10_results"], [])
+    # the record of a notebook that is gone is dropped
+    other.unlink()
+    write("mujoco-100k", "sac-seed1", "x")
+    assert "a.ipynb" in build([])[1]
 
 
 def test_the_chapters_that_read_results_are_those_running_md_names():
@@ -189,4 +208,5 @@ def test_the_chapters_that_read_results_are_those_running_md_names():
     readers = sorted(p.name for p in book.glob("*.ipynb") if widgets.reads_results(p))
     assert readers == ["04_td3.ipynb", "09_cem_sac.ipynb", "10_results.ipynb",
                        "11_full_protocol.ipynb"]
-    assert "(chapters 4, 9, 10 and 11)" in (book / "running.md").read_text()
+    running = " ".join((book / "running.md").read_text().split())
+    assert "(chapters 4, 9, 10 and 11)" in running
