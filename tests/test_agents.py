@@ -208,7 +208,7 @@ def test_reinforce_raises_the_log_probability_of_good_actions():
         ),
     )
     obs = np.zeros((1, 1), dtype=np.float32)
-    before = float(agent.actor(torch.zeros(1, 1)))
+    before = float(agent.actor(torch.zeros(1, 1)).detach())
     episodes = [
         {
             "obs": obs,
@@ -224,6 +224,6 @@ def test_reinforce_raises_the_log_probability_of_good_actions():
         },
     ]
     agent.update(episodes)
-    assert float(agent.actor(torch.zeros(1, 1))) > before
+    assert float(agent.actor(torch.zeros(1, 1)).detach()) > before
     with pytest.raises(ValueError, match="baseline must be one of value, mean, none"):
         ReinforceConfig(baseline="median")
