@@ -122,10 +122,10 @@ def final_performance(
     """The last evaluation at or before ``budget`` of every run that got there.
 
     Returns the per-run table (algo, env, seed, steps, final, length, updates, peak,
-    drop, run) and the runs left out because they have not reached the budget yet.
-    ``length`` and ``updates`` are those of the final evaluation; ``peak`` is the best
-    evaluation up to the budget and ``drop`` the largest fall of the curve below its
-    running peak (``largest_drop``).
+    drop, evaluations, run) and the runs left out because they have not reached the
+    budget yet. ``length`` and ``updates`` are those of the final evaluation; ``peak``
+    is the best evaluation up to the budget, ``drop`` the largest fall of the curve
+    below its running peak (``largest_drop``) and ``evaluations`` their number.
     """
     rows, incomplete = [], []
     for run, curve in results.groupby("run", sort=True):
@@ -155,6 +155,7 @@ def final_performance(
                 "updates": float(last["updates"]),
                 "peak": float(returns.max()),
                 "drop": largest_drop(returns),
+                "evaluations": len(returns),
                 "run": str(run),
             }
         )
@@ -171,6 +172,7 @@ FINAL_COLUMNS = [
     "updates",
     "peak",
     "drop",
+    "evaluations",
     "run",
 ]
 
@@ -327,8 +329,9 @@ class Comparison:
         ``reference``), significant (Student's p < 0.05), iqm, iqm_low, iqm_high (the
         bootstrap interval, meaningful from ``CI_MIN_RUNS`` runs on), min and max of the
         runs, and the means over seeds of the final evaluation's episode length
-        (length), the gradient updates made (updates) and the stability figure (drop:
-        the largest fall below the running peak).
+        (length), the gradient updates made (updates), the stability figure (drop:
+        the largest fall below the running peak) and the evaluations it was read
+        from (evaluations).
     final : pandas.DataFrame
         The final performance of every run (see ``final_performance``).
     budget : int
@@ -424,7 +427,8 @@ class Comparison:
             else:
                 updates = "?"
             out.setdefault(env, {})[algo] = (
-                f"drop {row['drop']:.0f}, length {length}, updates {updates}"
+                f"drop {row['drop']:.0f} over {row['evaluations']:.0f} evaluations, "
+                f"length {length}, updates {updates}"
             )
         return self._frame(out)
 
@@ -504,7 +508,10 @@ class Comparison:
 
 STABILITY_CAPTION = (
     "Stability and cost, means over seeds: drop, the largest fall of the "
-    "evaluation return below its running peak; length, the final "
+    "evaluation return below its running peak, over the run's evaluations by the "
+    "budget (it grows with their number: compare it between methods evaluated "
+    "about as often, or read both at the same steps with stats.drop_at); length, "
+    "the final "
     "evaluation's mean episode length; updates, the gradient updates "
     "(critic mini-batches) made by the budget."
 )
@@ -601,6 +608,7 @@ def compare(
                     "length": runs["length"].mean(),
                     "updates": runs["updates"].mean(),
                     "drop": runs["drop"].mean(),
+                    "evaluations": runs["evaluations"].mean(),
                 }
             )
     return Comparison(

@@ -317,7 +317,9 @@ def test_lengths_updates_and_stability_are_read_from_new_curves(tmp_path):
         and table.loc["td3", "updates"] == 150.0
     )
     assert table.loc["td3-3updates", "updates"] == 450.0
-    assert "drop 15, length 50, updates 0k" in comparison.to_string()
+    assert table.loc["td3", "evaluations"] == 3.0
+    assert "drop 15 over 3 evaluations, length 50, updates 0k" in comparison.to_string()
+    assert "it grows with their number" in comparison.to_string()
 
 
 def test_a_method_with_another_n_on_another_task_says_n_in_each_cell(results):
