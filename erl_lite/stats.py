@@ -287,13 +287,14 @@ def difference_ci(
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
     difference = float(x.mean() - y.mean()) if len(x) and len(y) else float("nan")
-    n, m = len(x), len(y)
-    if n < 2 or m < 2:
+    if len(x) < 2 or len(y) < 2:
         return difference, float("nan"), float("nan")
-    pooled = ((n - 1) * x.var(ddof=1) + (m - 1) * y.var(ddof=1)) / (n + m - 2)
-    quantile = stats.t.ppf(0.5 + confidence / 2, n + m - 2)
-    half = quantile * np.sqrt(pooled * (1 / n + 1 / m))
-    return difference, float(difference - half), float(difference + half)
+    with warnings.catch_warnings():  # identical samples: a zero-width interval
+        warnings.simplefilter("ignore", RuntimeWarning)
+        interval = stats.ttest_ind(x, y, equal_var=True).confidence_interval(
+            confidence
+        )
+    return difference, float(interval.low), float(interval.high)
 
 
 def holm(pvalues) -> np.ndarray:
