@@ -141,11 +141,6 @@ def _code(notebook) -> str:
     )
 
 
-def reads_results(notebook) -> bool:
-    """Whether a code cell of the notebook names the ``results`` folder."""
-    return bool(_READS_RESULTS.search(_code(notebook)))
-
-
 def results_read(notebook, folders) -> set[str] | None:
     """The folders of ``results`` that the notebook's code reads: an empty set if it
     does not name ``results``; those of ``folders`` it names as strings ("hopper-v5",
@@ -158,6 +153,11 @@ def results_read(notebook, folders) -> set[str] | None:
         if f and re.search(rf"""["'/\\]{re.escape(f)}["'/\\]""", code)
     }
     return named or None
+
+
+def reads_results(notebook) -> bool:
+    """Whether a code cell of the notebook names the ``results`` folder."""
+    return results_read(notebook, ()) != set()
 
 
 RESULTS_RECORD = "erl_lite_results.json"
