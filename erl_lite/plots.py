@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+import matplotlib
 import matplotlib.pyplot as plt
 import pandas as pd
 
@@ -42,16 +43,29 @@ def curves_over_seeds(curves: Sequence[pd.DataFrame]) -> pd.DataFrame:
     )
 
 
+def method_colors(methods: Sequence[str]) -> dict[str, str]:
+    """A colour per method, the same in every panel: matplotlib's colour cycle, or
+    the 20 colours of ``tab20`` when the cycle has too few to keep methods apart."""
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    if len(methods) > len(cycle):
+        cycle = [matplotlib.colors.to_hex(c) for c in plt.get_cmap("tab20").colors]
+    return {method: cycle[i % len(cycle)] for i, method in enumerate(methods)}
+
+
 def plot_learning_curves(
-    runs: Mapping[str, Sequence], ax: plt.Axes | None = None, title: str | None = None
+    runs: Mapping[str, Sequence],
+    ax: plt.Axes | None = None,
+    title: str | None = None,
+    colors: Mapping[str, str] | None = None,
 ) -> plt.Axes:
     """One line per method: the mean evaluation return over seeds, with a band of one
     SD.
 
     ``runs`` maps a label to a list of ``Run`` objects (or curve DataFrames), one per
-    seed.
+    seed; ``colors`` may map labels to colours (others take the next of the cycle).
     """
     ax = ax or plt.gca()
+    colors = colors or {}
     for label, items in runs.items():
         curves = [getattr(item, "curve", item) for item in items]
         summary = curves_over_seeds(curves)
@@ -61,6 +75,7 @@ def plot_learning_curves(
             summary["steps"],
             summary["mean"],
             drawstyle="steps-post" if step_curves else "default",
+            color=colors.get(label),
             label=f"{label} ({summary['runs'].iloc[0]} seeds)"
             if len(curves) > 1
             else label,
@@ -82,4 +97,4 @@ def plot_learning_curves(
     return ax
 
 
-__all__ = ["curves_over_seeds", "plot_learning_curves"]
+__all__ = ["curves_over_seeds", "method_colors", "plot_learning_curves"]

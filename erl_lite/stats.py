@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .plots import plot_learning_curves
+from .plots import method_colors, plot_learning_curves
 from .rundir import read_curve_file
 from .training import ALGORITHMS
 
@@ -159,7 +159,23 @@ def final_performance(
                 "run": str(run),
             }
         )
-    return pd.DataFrame(rows, columns=FINAL_COLUMNS), incomplete
+    final = pd.DataFrame(rows, columns=FINAL_COLUMNS)
+    # two runs of one method, task and seed would count one seed twice
+    twice = final[final.duplicated(["algo", "env", "seed"], keep=False)]
+    if len(twice):
+        first = twice.iloc[0]
+        same = twice[
+            (twice["algo"] == first["algo"])
+            & (twice["env"] == first["env"])
+            & (twice["seed"] == first["seed"])
+        ]
+        raise ValueError(
+            f"{len(same)} runs of {first['algo']} on {first['env']} with seed "
+            f"{first['seed']}: {', '.join(same['run'])}; a method's seeds must be "
+            "distinct runs. If they differ in a setting, rerun one with --label (or "
+            "relabel the algo column of the results); else compare them apart"
+        )
+    return final, incomplete
 
 
 FINAL_COLUMNS = [
@@ -472,15 +488,29 @@ class Comparison:
             ]
         )
 
-    def figure(self, width: float = 5.0, per_seed: bool = True) -> plt.Figure:
-        """The learning curves: one panel per task, a line and a band of one SD per
-        method and, with ``per_seed``, each run's own curve as a thin line of its
-        method's colour."""
+    def figure(
+        self,
+        width: float = 5.0,
+        per_seed: bool = True,
+        colors: Mapping[str, str] | None = None,
+    ) -> plt.Figure:
+        """The learning curves: one panel per task (at most three in a row), a line
+        and a band of one SD per method and, with ``per_seed``, each run's own curve
+        as a thin line of its method's colour. A method has one colour in every panel
+        (``colors`` may set some: a mapping of method to colour)."""
         envs = list(dict.fromkeys(self.table["env"]))
+        colors = {
+            **method_colors(ordered_methods(self.results["algo"])),
+            **(colors or {}),
+        }
+        columns = min(3, len(envs))
+        rows = -(-len(envs) // columns)
         fig, axes = plt.subplots(
-            1, len(envs), figsize=(width * len(envs), 3.8), squeeze=False
+            rows, columns, figsize=(width * columns, 3.8 * rows), squeeze=False
         )
-        for ax, env in zip(axes[0], envs, strict=True):
+        for ax in axes.flat[len(envs) :]:
+            ax.set_visible(False)
+        for ax, env in zip(axes.flat, envs, strict=False):
             part = self.results[
                 (self.results["env"] == env) & (self.results["steps"] <= self.budget)
             ]
@@ -491,15 +521,14 @@ class Comparison:
                 ]
                 for algo in ordered_methods(part["algo"])
             }
-            plot_learning_curves(runs, ax=ax, title=env)
+            plot_learning_curves(runs, ax=ax, title=env, colors=colors)
             if per_seed:
-                colours = [line.get_color() for line in ax.get_lines()]
-                for colour, curves in zip(colours, runs.values(), strict=True):
+                for algo, curves in runs.items():
                     for curve in curves:
                         ax.plot(
                             curve["steps"],
                             curve["return_mean"],
-                            color=colour,
+                            color=colors[algo],
                             linewidth=0.6,
                             alpha=0.6,
                         )

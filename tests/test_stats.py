@@ -173,6 +173,29 @@ def test_tables_as_text_markdown_and_figure(results):
     # is left out of the table, not of the curves
     assert len(figure.axes[0].get_lines()) == 3 + 3 + 4 + 3
     assert len(comparison.figure(per_seed=False).axes[0].get_lines()) == 3
+    # a method keeps its colour where another is missing (Walker2d has td3 only)
+    colour = {
+        ax.get_title(): {line.get_label(): line.get_color() for line in ax.get_lines()}
+        for ax in figure.axes
+    }
+    assert colour["Walker2d-v5"]["td3"] == colour["Hopper-v5"]["td3 (3 seeds)"]
+    chosen = comparison.figure(per_seed=False, colors={"sac": "#123456"})
+    assert "#123456" in [line.get_color() for line in chosen.axes[0].get_lines()]
+
+
+def test_method_colors_are_distinct_past_the_colour_cycle():
+    assert len(set(erl.method_colors([f"m{i}" for i in range(10)]).values())) == 10
+    assert len(set(erl.method_colors([f"m{i}" for i in range(12)]).values())) == 12
+
+
+def test_the_figure_wraps_after_three_tasks(tmp_path):
+    for env in ["Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5"]:
+        write_run(tmp_path, "td3", env, 0, [(0, 0.0), (1000, 1.0)], 1000)
+    figure = erl.compare(tmp_path).figure(per_seed=False)
+    shown = [ax for ax in figure.axes if ax.get_visible()]
+    assert len(shown) == 4 and len(figure.axes) == 6  # 2 rows of 3
+    rows = {round(ax.get_position().y0, 3) for ax in shown}
+    assert len(rows) == 2
 
 
 def test_wide_tables_order_methods_whatever_task_comes_first(tmp_path):
@@ -221,6 +244,22 @@ def test_compare_errors_say_what_is_valid(tmp_path, results):
         erl.compare(results, reference="cem")
     with pytest.raises(ValueError, match="no run has reached 5,000 steps"):
         erl.compare(results, budget=5000)
+
+
+def test_a_seed_found_twice_is_refused_not_counted_twice(results, tmp_path_factory):
+    # the same method, task and seed in a second folder: a variant without a label
+    more = tmp_path_factory.mktemp("more")
+    write_run(more, "td3", "Hopper-v5", 1, [(0, 0.0), (1000, 5.0)], 1000)
+    with pytest.raises(
+        ValueError, match=r"2 runs of td3 on Hopper-v5 with seed 1: .*--label"
+    ):
+        erl.compare([results, more])
+    # relabelled, it is a method of its own
+    both = erl.load_results([results, more])
+    both.loc[both["run"].str.startswith(str(more)), "algo"] = "td3-variant"
+    final = erl.compare(both).final
+    assert (final["algo"] == "td3-variant").sum() == 1
+    assert (final["algo"] == "td3").sum() == 4  # Hopper 0-2, Walker2d 0
 
 
 def test_the_compare_command(results, tmp_path):
