@@ -34,7 +34,12 @@ from .nets import (
     polyak_update,
     set_flat_params,
 )
-from .plots import curves_over_seeds, method_colors, plot_learning_curves
+from .plots import (
+    curves_over_seeds,
+    method_colors,
+    panel_grid,
+    plot_learning_curves,
+)
 from .rollout import evaluate, run_episode
 from .rundir import CheckpointError, RunLockedError, RunWriteError
 from .session import (
@@ -80,7 +85,8 @@ __all__ = [
     "SCALES", "SepCEM", "TASKS", "TD3", "TD3Config", "Task", "TwinQ", "evaluate",
     "evaluation_seed",
     "get_flat_params", "make_env", "MuJoCoWarning", "plot_learning_curves",
-    "curves_over_seeds", "method_colors", "polyak_update", "run_episode", "scale",
+    "curves_over_seeds", "method_colors", "panel_grid", "polyak_update", "run_episode",
+    "scale",
     "set_flat_params",
     "hyperparameters", "show_source", "source_text", "torch_threads", "train",
     "valid_overrides",

@@ -52,6 +52,25 @@ def method_colors(methods: Sequence[str]) -> dict[str, str]:
     return {method: cycle[i % len(cycle)] for i, method in enumerate(methods)}
 
 
+def panel_grid(
+    count: int, columns: int = 3, width: float = 5.0, height: float = 3.8
+) -> tuple[plt.Figure, list[plt.Axes]]:
+    """A figure of ``count`` panels, ``columns`` in a row (fewer if there are fewer),
+    each ``width`` by ``height`` inches; the grid's unused places are hidden."""
+    if count < 1 or columns < 1:
+        raise ValueError(
+            f"count and columns must be at least 1, got {count} and {columns}"
+        )
+    columns = min(columns, count)
+    rows = -(-count // columns)
+    fig, axes = plt.subplots(
+        rows, columns, figsize=(width * columns, height * rows), squeeze=False
+    )
+    for ax in axes.flat[count:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:count])
+
+
 def plot_learning_curves(
     runs: Mapping[str, Sequence],
     ax: plt.Axes | None = None,
@@ -97,4 +116,4 @@ def plot_learning_curves(
     return ax
 
 
-__all__ = ["curves_over_seeds", "method_colors", "plot_learning_curves"]
+__all__ = ["curves_over_seeds", "method_colors", "panel_grid", "plot_learning_curves"]

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .plots import method_colors, plot_learning_curves
+from .plots import method_colors, panel_grid, plot_learning_curves
 from .rundir import read_curve_file
 from .training import ALGORITHMS
 
@@ -161,17 +161,13 @@ def final_performance(
         )
     final = pd.DataFrame(rows, columns=FINAL_COLUMNS)
     # two runs of one method, task and seed would count one seed twice
-    twice = final[final.duplicated(["algo", "env", "seed"], keep=False)]
+    key = ["algo", "env", "seed"]
+    twice = final[final.duplicated(key, keep=False)]
     if len(twice):
-        first = twice.iloc[0]
-        same = twice[
-            (twice["algo"] == first["algo"])
-            & (twice["env"] == first["env"])
-            & (twice["seed"] == first["seed"])
-        ]
+        (algo, env, seed), same = next(iter(twice.groupby(key, sort=False)))
         raise ValueError(
-            f"{len(same)} runs of {first['algo']} on {first['env']} with seed "
-            f"{first['seed']}: {', '.join(same['run'])}; a method's seeds must be "
+            f"{len(same)} runs of {algo} on {env} with seed "
+            f"{seed}: {', '.join(same['run'])}; a method's seeds must be "
             "distinct runs. If they differ in a setting, rerun one with --label (or "
             "relabel the algo column of the results); else compare them apart"
         )
@@ -494,46 +490,64 @@ class Comparison:
         per_seed: bool = True,
         colors: Mapping[str, str] | None = None,
     ) -> plt.Figure:
-        """The learning curves: one panel per task (at most three in a row), a line
-        and a band of one SD per method and, with ``per_seed``, each run's own curve
-        as a thin line of its method's colour. A method has one colour in every panel
-        (``colors`` may set some: a mapping of method to colour)."""
+        """The learning curves: one panel per task (at most three in a row), drawn by
+        ``plot_task``. A method has one colour in every panel (``colors`` may set
+        some: a mapping of method to colour)."""
         envs = list(dict.fromkeys(self.table["env"]))
         colors = {
             **method_colors(ordered_methods(self.results["algo"])),
             **(colors or {}),
         }
-        columns = min(3, len(envs))
-        rows = -(-len(envs) // columns)
-        fig, axes = plt.subplots(
-            rows, columns, figsize=(width * columns, 3.8 * rows), squeeze=False
-        )
-        for ax in axes.flat[len(envs) :]:
-            ax.set_visible(False)
-        for ax, env in zip(axes.flat, envs, strict=False):
-            part = self.results[
-                (self.results["env"] == env) & (self.results["steps"] <= self.budget)
-            ]
-            runs = {
-                algo: [
-                    c[["steps", "return_mean"]]
-                    for _, c in part[part["algo"] == algo].groupby("run")
-                ]
-                for algo in ordered_methods(part["algo"])
-            }
-            plot_learning_curves(runs, ax=ax, title=env, colors=colors)
-            if per_seed:
-                for algo, curves in runs.items():
-                    for curve in curves:
-                        ax.plot(
-                            curve["steps"],
-                            curve["return_mean"],
-                            color=colors[algo],
-                            linewidth=0.6,
-                            alpha=0.6,
-                        )
+        fig, axes = panel_grid(len(envs), width=width)
+        for ax, env in zip(axes, envs, strict=True):
+            self.plot_task(ax, env, colors=colors, per_seed=per_seed)
         fig.tight_layout()
         return fig
+
+    def plot_task(
+        self,
+        ax: plt.Axes,
+        env: str,
+        methods: Sequence[str] | None = None,
+        colors: Mapping[str, str] | None = None,
+        label: Callable[[str], str] = str,
+        per_seed: bool = True,
+    ) -> plt.Axes:
+        """One task's learning curves up to the budget on ``ax``: a line and a band
+        of one SD per method (``methods`` in their order, those without runs left
+        out; default all, in the algorithm table's order) and, with ``per_seed``,
+        each run's own curve as a thin line of its method's colour. ``label`` names
+        a method in the legend."""
+        part = self.results[
+            (self.results["env"] == env) & (self.results["steps"] <= self.budget)
+        ]
+        present = ordered_methods(part["algo"])
+        chosen = present if methods is None else [m for m in methods if m in present]
+        colors = {**method_colors(present), **(colors or {})}
+        runs = {
+            algo: [
+                c[["steps", "return_mean"]]
+                for _, c in part[part["algo"] == algo].groupby("run")
+            ]
+            for algo in chosen
+        }
+        plot_learning_curves(
+            {label(algo): curves for algo, curves in runs.items()},
+            ax=ax,
+            title=env,
+            colors={label(algo): colors[algo] for algo in runs},
+        )
+        if per_seed:
+            for algo, curves in runs.items():
+                for curve in curves:
+                    ax.plot(
+                        curve["steps"],
+                        curve["return_mean"],
+                        color=colors[algo],
+                        linewidth=0.6,
+                        alpha=0.6,
+                    )
+        return ax
 
 
 STABILITY_CAPTION = (

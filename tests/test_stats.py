@@ -183,6 +183,20 @@ def test_tables_as_text_markdown_and_figure(results):
     assert "#123456" in [line.get_color() for line in chosen.axes[0].get_lines()]
 
 
+def test_plot_task_draws_the_methods_asked_for_under_their_names(results):
+    _, (ax,) = erl.panel_grid(1)
+    erl.compare(results).plot_task(
+        ax, "Hopper-v5", ["etd3", "td3", "cem"], label=str.upper, per_seed=False
+    )
+    # in the order asked for; cem has no run and is left out
+    assert [line.get_label() for line in ax.get_lines()] == [
+        "ETD3 (3 seeds)",
+        "TD3 (3 seeds)",
+    ]
+    with pytest.raises(ValueError, match="at least 1"):
+        erl.panel_grid(0)
+
+
 def test_method_colors_are_distinct_past_the_colour_cycle():
     assert len(set(erl.method_colors([f"m{i}" for i in range(10)]).values())) == 10
     assert len(set(erl.method_colors([f"m{i}" for i in range(12)]).values())) == 12
