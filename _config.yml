@@ -9,9 +9,10 @@ execute:
   # jupyter-cache: a chapter runs again only if its code changed; the outputs are kept per scale,
   # in _build/.jupyter_cache/SCALE (book/_ext/book_build.py, below). book/running.md: forcing a full run.
   execute_notebooks: cache
-  # seconds per cell at the book scale (no cell needs 5 min on 2 cores: the slowest chapter, 5,
-  # takes about 5 min in all); book_build makes it 300 at the smoke scale, none at paper
-  timeout: 600
+  # seconds per cell at the book scale (the slowest cell, chapter 3's three DDPG runs when
+  # ERL_LITE_RETRAIN=1 trains them, takes about 8 min on one core); book_build makes it 300
+  # at the smoke scale, none at paper
+  timeout: 1200
   allow_errors: false
   exclude_patterns: []
 

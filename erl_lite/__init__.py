@@ -13,6 +13,7 @@ Control*.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 # no screen: MuJoCo renders off-screen through EGL (before mujoco is imported)
 if "DISPLAY" not in os.environ:
@@ -71,8 +72,31 @@ def scale() -> str:
     return value
 
 
+BOOK_RUNS = Path("results") / "book-scale"
+"""The committed runs of the book's chapters at the book scale, below the repository."""
+
+
+def book_runs(root: str | Path = "..") -> Path:
+    """The folder of the chapters' runs at the current scale, below the repository
+    ``root`` (the chapters run in ``book/``, so ``..``).
+
+    At the ``book`` scale it is the committed ``results/book-scale/``: the chapters find
+    their runs there, made by the same calls, and load them instead of training, so the
+    build takes minutes. With ``ERL_LITE_RETRAIN=1``, and at the other scales, it is
+    ``runs/book-SCALE/``, where the chapters train them (again).
+    """
+    current = scale()
+    retrain = os.environ.get("ERL_LITE_RETRAIN", "").strip()
+    if retrain not in ("", "0", "1"):
+        raise ValueError(f"ERL_LITE_RETRAIN must be 0 or 1; got {retrain!r}")
+    if current == "book" and retrain != "1":
+        return Path(root) / BOOK_RUNS
+    return Path(root) / "runs" / f"book-{current}"
+
+
 __all__ = [
-    "ALGORITHMS", "RunConfig", "aggregate", "reliability", "Batch", "CheckpointError",
+    "ALGORITHMS", "BOOK_RUNS", "book_runs", "RunConfig", "aggregate", "reliability",
+    "Batch", "CheckpointError",
     "RunWriteError", "Comparison", "Outcome",
     "RunLockedError", "compare", "load", "load_results", "render_episode", "save_video",
     "parse_seeds", "sweep", "DDPG", "DDPGConfig", "DeterministicActor", "EvalConfig",

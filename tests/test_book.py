@@ -1,7 +1,7 @@
 """The book: it builds at the smoke scale with warnings as errors, and every built page
 passes a look in a headless browser (Debian's chromium): no formula, code block or
-figure is wider than the text column at a 1280 px wide window, and no visible cell is
-plumbing."""
+figure is wider than the text column at a 1280 px wide window, nor at 1200 px, where the
+column is at its narrowest, and no visible cell is plumbing."""
 
 import ast
 import json
@@ -25,6 +25,9 @@ CHROMEDRIVER = shutil.which("chromedriver") or next(
     None,
 )
 WINDOW = (1280, 900)
+# the narrowest window beside which the theme still shows the page's contents: the text
+# column is then at its narrowest (590 px of code at the theme's sizes)
+NARROW = (1200, 900)
 TOLERANCE = 3  # px an element may stick out of the text column (rounding, borders)
 
 
@@ -257,8 +260,8 @@ return {left, right, items, firstCell, visibleInputs, solutions,
 """
 
 
-@pytest.fixture(scope="module")
-def measured(built, browser) -> dict:
+def measure_pages(built: Path, browser, window: tuple[int, int]) -> dict:
+    browser.set_window_size(*window)
     pages = {}
     for file in toc_files():
         browser.get((built / "html" / f"{file}.html").as_uri())
@@ -266,6 +269,16 @@ def measured(built, browser) -> dict:
         assert state in ("no formulas", "typeset"), f"{file}: {state}"
         pages[file] = browser.execute_script(MEASURE)
     return pages
+
+
+@pytest.fixture(scope="module")
+def measured(built, browser) -> dict:
+    return measure_pages(built, browser, WINDOW)
+
+
+@pytest.fixture(scope="module")
+def measured_narrow(built, browser) -> dict:
+    return measure_pages(built, browser, NARROW)
 
 
 def overflowing(page: dict, kinds: set[str]) -> list[str]:
@@ -286,38 +299,37 @@ def overflowing(page: dict, kinds: set[str]) -> list[str]:
     return found
 
 
-def test_pages_fit_the_column(measured):
-    """At 1280x900 no formula, code block, cell input or output or figure is wider than
-    the text."""
+def test_pages_fit_the_column(measured, measured_narrow):
+    """At 1280x900 and 1200x900 no formula, code block, cell input or output or figure
+    is wider than the text."""
     problems = []
-    for file, page in measured.items():
-        problems += [
-            f"{file}: {p}"
-            for p in overflowing(
-                page, {"formula", "code cell", "cell output", "code block", "figure"}
-            )
-        ]
-        if page["pageScroll"] > page["viewport"] + TOLERANCE:
-            problems.append(
-                f"{file}: the page scrolls sideways ({page['pageScroll']} px > "
-                f"{page['viewport']} px)"
-            )
-    assert not problems, (
-        "wider than the text column at 1280 px:\n" + "\n".join(problems)
-    )
+    for window, pages in ((WINDOW, measured), (NARROW, measured_narrow)):
+        for file, page in pages.items():
+            problems += [
+                f"{file} at {window[0]} px: {p}"
+                for p in overflowing(
+                    page,
+                    {"formula", "code cell", "cell output", "code block", "figure"},
+                )
+            ]
+            if page["pageScroll"] > page["viewport"] + TOLERANCE:
+                problems.append(
+                    f"{file} at {window[0]} px: the page scrolls sideways "
+                    f"({page['pageScroll']} px > {page['viewport']} px)"
+                )
+    assert not problems, "wider than the text column:\n" + "\n".join(problems)
 
 
-def test_library_listings_fit_the_column(measured):
+def test_library_listings_fit_the_column(measured, measured_narrow):
     """The library's own code, as the chapters print it (erl.show_source), fits the
-    column too."""
+    column too, at both windows."""
     problems = [
-        f"{file}: {p}"
-        for file, page in measured.items()
+        f"{file} at {window[0]} px: {p}"
+        for window, pages in ((WINDOW, measured), (NARROW, measured_narrow))
+        for file, page in pages.items()
         for p in overflowing(page, {"library listing"})
     ]
-    assert not problems, (
-        "listings wider than the text column at 1280 px:\n" + "\n".join(problems)
-    )
+    assert not problems, "listings wider than the text column:\n" + "\n".join(problems)
 
 
 def plumbing(code: str) -> str | None:

@@ -14,6 +14,9 @@ import zmq.asyncio
 from jupyter_client.channels import AsyncZMQSocketChannel
 from jupyter_client.session import Session
 
+import erl_lite as erl
+
+ROOT = Path(__file__).resolve().parents[1]
 # seconds: what a lost wake-up costs (nbclient waits for the cell's timeout)
 POLL_TIMEOUT = 3.0
 
@@ -81,7 +84,7 @@ def test_install_is_idempotent():
 
 
 @pytest.mark.parametrize(
-    ("scale", "seconds"), [("smoke", 300), ("book", 600), ("paper", -1)]
+    ("scale", "seconds"), [("smoke", 300), ("book", 1200), ("paper", -1)]
 )
 def test_cell_timeout(scale, seconds):
     assert book_build.cell_timeout(scale) == seconds
@@ -143,6 +146,12 @@ def test_new_results_execute_again_the_chapters_that_read_them(tmp_path):
     slashed = {"cells": [{"cell_type": "code",
                           "source": 'x = "../results/mujoco-100k"'}]}
     assert book_build.results_read(slashed, folders) == {"mujoco-100k"}
+    # the committed runs of the book scale, through erl.book_runs()
+    trains = {"cells": [{"cell_type": "code", "source": "RUNS = erl.book_runs()"}]}
+    assert book_build.results_read(trains, folders) == {"book-scale"}
+    both = {"cells": [{"cell_type": "code", "source": 'RUNS = erl.book_runs()\n'
+                       'x = "../results/mujoco-100k"'}]}
+    assert book_build.results_read(both, folders) == {"mujoco-100k", "book-scale"}
 
     def write(folder, run, text, name="curve.csv"):
         (tmp_path / "results" / folder / run).mkdir(parents=True, exist_ok=True)
@@ -206,8 +215,40 @@ def test_the_chapters_that_read_results_are_those_running_md_names():
     book = Path(__file__).resolve().parent.parent / "book"
     readers = sorted(p.name for p in book.glob("*.ipynb")
                      if book_build.reads_results(p))
-    assert readers == ["04_td3.ipynb", "07_cem_rl.ipynb", "08_etd3.ipynb",
-                       "09_cem_sac.ipynb", "10_results.ipynb",
-                       "11_full_protocol.ipynb", "12_where_the_field_went.ipynb"]
+    # chapters 3 to 9 through erl.book_runs(), the others by name
+    assert readers == [
+        "03_deterministic_policy_gradient.ipynb", "04_td3.ipynb", "05_sac.ipynb",
+        "06_cem.ipynb", "07_cem_rl.ipynb", "08_etd3.ipynb", "09_cem_sac.ipynb",
+        "10_results.ipynb", "11_full_protocol.ipynb",
+        "12_where_the_field_went.ipynb"]
     running = " ".join((book / "running.md").read_text().split())
-    assert "(chapters 4, 7, 8, 9, 10, 11 and 12)" in running
+    assert "(chapters 3 to 12)" in running
+
+
+def test_book_runs_are_committed_at_the_book_scale_only(monkeypatch):
+    monkeypatch.delenv("ERL_LITE_RETRAIN", raising=False)
+    monkeypatch.setenv("ERL_LITE_SCALE", "book")
+    assert erl.book_runs() == Path("..") / "results" / "book-scale"
+    assert erl.book_runs(ROOT) == ROOT / erl.BOOK_RUNS
+    monkeypatch.setenv("ERL_LITE_RETRAIN", "1")
+    assert erl.book_runs() == Path("..") / "runs" / "book-book"
+    for scale in ("smoke", "paper"):
+        monkeypatch.setenv("ERL_LITE_SCALE", scale)
+        monkeypatch.setenv("ERL_LITE_RETRAIN", "0")
+        assert erl.book_runs() == Path("..") / "runs" / f"book-{scale}"
+    monkeypatch.setenv("ERL_LITE_RETRAIN", "yes")
+    with pytest.raises(ValueError, match="ERL_LITE_RETRAIN must be 0 or 1; got 'yes'"):
+        erl.book_runs()
+
+
+def test_the_committed_book_runs_are_finished_and_load():
+    folder = ROOT / erl.BOOK_RUNS
+    runs = sorted(p for p in folder.iterdir() if (p / "config.json").exists())
+    assert len(runs) >= 30, f"{folder}: {len(runs)} runs"
+    for path in runs:
+        run = erl.load(path)
+        config = json.loads((path / "config.json").read_text())
+        assert run.curve["steps"].iloc[-1] == config["steps"], path.name
+        assert not (path / "checkpoint.pt").exists(), path.name
+        # which code and machine made it
+        assert config["provenance"][-1]["erl_lite_commit"], path.name

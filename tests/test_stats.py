@@ -19,6 +19,7 @@ from erl_lite.analysis.stats import (
     difference_ci,
     drop_at,
     holm,
+    interaction_test,
     iqm_with_ci,
     largest_drop,
     robust_summary,
@@ -451,6 +452,30 @@ def test_difference_ci_is_the_interval_of_students_test():
     assert np.isnan(difference_ci(x, [1.0])[1])
     with pytest.raises(ValueError, match=r"confidence must lie in \(0, 1\)"):
         difference_ci(x, y, confidence=95)
+
+
+def test_interaction_test_is_the_interaction_coefficient_of_a_two_way_fit():
+    a_changed, a_default = [5.0, 7.0, 6.0], [8.0, 9.0, 10.0]
+    b_changed, b_default = [1.0, 3.0, 2.0, 0.0], [9.0, 11.0, 10.0]
+    contrast, p = interaction_test(a_changed, a_default, b_changed, b_default)
+    # by hand: A loses 9 - 6 = 3, B loses 10 - 1.5 = 8.5: A loses 5.5 less
+    assert contrast == pytest.approx((6.0 - 9.0) - (1.5 - 10.0))
+    # the same test from least squares: y = b0 + b1 A + b2 changed + b3 A*changed
+    groups = [(a_changed, 1, 1), (a_default, 1, 0), (b_changed, 0, 1),
+              (b_default, 0, 0)]
+    y = np.concatenate([g for g, _, _ in groups])
+    design = np.array([[1.0, a, c, a * c] for g, a, c in groups for _ in g])
+    coef, residual, *_ = np.linalg.lstsq(design, y, rcond=None)
+    dof = len(y) - 4
+    cov = residual[0] / dof * np.linalg.inv(design.T @ design)
+    t = coef[3] / np.sqrt(cov[3, 3])
+    assert coef[3] == pytest.approx(contrast)
+    assert p == pytest.approx(2 * stats.t.sf(abs(t), dof))
+    # swapping the methods flips the contrast and keeps p
+    swapped = interaction_test(b_changed, b_default, a_changed, a_default)
+    assert swapped == pytest.approx((-contrast, p))
+    # too few runs in a group: no test
+    assert np.isnan(interaction_test([1.0], a_default, b_changed, b_default)[1])
 
 
 def test_holm_adjusts_step_down_and_skips_tests_not_made():

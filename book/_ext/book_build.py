@@ -42,10 +42,11 @@ import json
 import re
 from pathlib import Path
 
-CELL_TIMEOUT = {"smoke": 300, "book": 600, "paper": None}
+CELL_TIMEOUT = {"smoke": 300, "book": 1200, "paper": None}
 """Seconds a cell may run before its execution fails, per scale (None: no limit). At the
-book scale no cell needs 5 minutes on 2 cores (the slowest chapter, 5, takes about 5
-minutes in all): the limit is twice that; the paper scale trains for hours."""
+book scale the slowest cell, chapter 3's three DDPG runs when ERL_LITE_RETRAIN=1 trains
+them, takes about 8 minutes on one core: the limit is more than twice that; the paper
+scale trains for hours."""
 
 NOTEBOOK_TIMEOUT = {"smoke": 1200, "book": 3600, "paper": None}
 """Seconds a whole notebook may take under ``pytest --nbmake`` (pytest-timeout), per
@@ -115,6 +116,8 @@ def _configure_build(app, config) -> None:
 
 # a code cell naming the runs' folder: Path("..") / "results", "../results/hopper-v5"
 _READS_RESULTS = re.compile(r"""["'/\\]results["'/\\]""")
+# erl.book_runs() is results/book-scale/ at the book scale (erl_lite.BOOK_RUNS)
+_BOOK_RUNS = re.compile(r"\bbook_runs\(")
 
 
 def results_digests(root: str | Path) -> dict[str, str]:
@@ -145,15 +148,18 @@ def _code(notebook) -> str:
 def results_read(notebook, folders) -> set[str] | None:
     """The folders of ``results`` that the notebook's code reads: an empty set if it
     does not name ``results``; those of ``folders`` it names as strings ("hopper-v5",
-    "../results/hopper-v5"); None, meaning every folder, if it names none of them."""
+    "../results/hopper-v5"); None, meaning every folder, if it names none of them.
+    A call of ``erl.book_runs()`` reads ``book-scale`` (the committed runs of the book
+    scale)."""
     code = _code(notebook)
+    book_runs = {"book-scale"} if _BOOK_RUNS.search(code) else set()
     if not _READS_RESULTS.search(code):
-        return set()
+        return book_runs
     named = {
         f for f in folders
         if f and re.search(rf"""["'/\\]{re.escape(f)}["'/\\]""", code)
     }
-    return named or None
+    return named | book_runs if named else None
 
 
 def reads_results(notebook) -> bool:

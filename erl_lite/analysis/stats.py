@@ -343,6 +343,39 @@ def difference_ci(
     return difference, float(interval.low), float(interval.high)
 
 
+def interaction_test(
+    a_changed, a_default, b_changed, b_default
+) -> tuple[float, float]:
+    """Does a change (a hyperparameter moved from its default) move method A less
+    than method B? The interaction contrast of a 2x2 design and its two-sided p.
+
+    The contrast is ``(mean(a_changed) - mean(a_default)) - (mean(b_changed) -
+    mean(b_default))``: positive where A loses less (or gains more) than B. Its
+    t statistic divides it by ``s_p * sqrt(sum_k 1/n_k)``, with the variance ``s_p**2``
+    pooled over the four groups (``N - 4`` degrees of freedom): the t-test of the
+    interaction coefficient of a two-way least-squares fit, the one a two-way ANOVA
+    makes.
+
+    Returns
+    -------
+    (contrast, p)
+        ``p`` is nan below two values in any group, or without spread.
+    """
+    groups = [np.asarray(g, dtype=float) for g in
+              (a_changed, a_default, b_changed, b_default)]
+    means = [g.mean() if len(g) else np.nan for g in groups]
+    contrast = float((means[0] - means[1]) - (means[2] - means[3]))
+    if min(len(g) for g in groups) < 2:
+        return contrast, float("nan")
+    dof = sum(len(g) for g in groups) - 4
+    pooled = sum(((g - g.mean()) ** 2).sum() for g in groups) / dof
+    scale = np.sqrt(pooled * sum(1.0 / len(g) for g in groups))
+    if scale == 0:
+        return contrast, float("nan")
+    t = contrast / scale
+    return contrast, float(2 * stats.t.sf(abs(t), dof))
+
+
 def holm(pvalues) -> np.ndarray:
     """Holm's step-down adjustment of p-values for testing them all at once.
 
@@ -710,6 +743,7 @@ __all__ = [
     "drop_at",
     "final_performance",
     "holm",
+    "interaction_test",
     "iqm_with_ci",
     "largest_drop",
     "load_results",
