@@ -248,6 +248,14 @@ for (const p of document.querySelectorAll('div.highlight pre, .cell_input pre'))
               scroll: p.scrollWidth, client: p.clientWidth,
               what: `longest line (${longest.length} characters): ${longest.trim()}`});
 }
+for (const t of document.querySelectorAll('article.bd-article table')) {
+  if (!shown(t)) continue;
+  // the theme and myst-nb wrap a table in a box that scrolls when it is too wide
+  const r = t.getBoundingClientRect(), box = t.parentElement;
+  items.push({kind: 'table', right: r.right, width: r.width,
+              scroll: box.scrollWidth, client: box.clientWidth,
+              what: (t.innerText || '').trim().replace(/\\s+/g, ' ')});
+}
 for (const i of document.querySelectorAll('img, div.graphviz object')) {
   if (!shown(i)) continue;
   const r = i.getBoundingClientRect();
@@ -300,8 +308,8 @@ def overflowing(page: dict, kinds: set[str]) -> list[str]:
 
 
 def test_pages_fit_the_column(measured, measured_narrow):
-    """At 1280x900 and 1200x900 no formula, code block, cell input or output or figure
-    is wider than the text."""
+    """At 1280x900 and 1200x900 no formula, code block, cell input or output, table or
+    figure is wider than the text."""
     problems = []
     for window, pages in ((WINDOW, measured), (NARROW, measured_narrow)):
         for file, page in pages.items():
@@ -309,7 +317,8 @@ def test_pages_fit_the_column(measured, measured_narrow):
                 f"{file} at {window[0]} px: {p}"
                 for p in overflowing(
                     page,
-                    {"formula", "code cell", "cell output", "code block", "figure"},
+                    {"formula", "code cell", "cell output", "code block", "figure",
+                     "table"},
                 )
             ]
             if page["pageScroll"] > page["viewport"] + TOLERANCE:
