@@ -23,6 +23,8 @@ from erl_lite.analysis.stats import (
     iqm_with_ci,
     largest_drop,
     robust_summary,
+    runs_for_power,
+    t_test_power,
     t_tests,
 )
 
@@ -476,6 +478,36 @@ def test_interaction_test_is_the_interaction_coefficient_of_a_two_way_fit():
     assert swapped == pytest.approx((-contrast, p))
     # too few runs in a group: no test
     assert np.isnan(interaction_test([1.0], a_default, b_changed, b_default)[1])
+
+
+def test_runs_for_power_matches_the_tables_and_the_tests_it_sizes():
+    # the exact noncentral-t sizes of two-sample tables (G*Power: d = 0.2, 0.5,
+    # 0.8, 1 at 80% power, two-sided alpha 0.05)
+    assert [runs_for_power(d) for d in (0.2, 0.5, 0.8, 1.0)] == [394, 64, 26, 17]
+    assert runs_for_power(-1.0) == 17  # the sign does not matter
+    # one run fewer falls short: the smallest n that reaches the power
+    assert t_test_power(1.0, 16) < 0.8 <= t_test_power(1.0, 17)
+    # the power the function says is what the tests do, by simulation:
+    # Student's test at d = 1, n = 17, and the 2x2 interaction at 2.5, n = 6
+    rng = np.random.default_rng(0)
+    x = rng.normal(1.0, 1.0, (4000, 17))
+    y = rng.normal(0.0, 1.0, (4000, 17))
+    hit = (stats.ttest_ind(x, y, axis=1).pvalue < 0.05).mean()
+    assert hit == pytest.approx(t_test_power(1.0, 17), abs=0.025)
+    hits = [interaction_test(*(rng.normal(0.0, 1.0, (4, 6))
+                               + [[2.5], [0], [0], [0]]))[1] < 0.05
+            for _ in range(3000)]
+    assert np.mean(hits) == pytest.approx(t_test_power(2.5, 6, groups=4),
+                                          abs=0.03)
+    assert runs_for_power(2.5, groups=4) == 6
+    # nothing to detect, or out of reach
+    assert runs_for_power(0.0) is None and runs_for_power(0.01, max_runs=50) is None
+    with pytest.raises(ValueError, match="groups must be 2"):
+        runs_for_power(1.0, groups=3)
+    with pytest.raises(ValueError, match="power must lie in"):
+        runs_for_power(1.0, power=1.0)
+    with pytest.raises(ValueError, match="runs must be at least 2"):
+        t_test_power(1.0, 1)
 
 
 def test_holm_adjusts_step_down_and_skips_tests_not_made():

@@ -376,6 +376,74 @@ def interaction_test(
     return contrast, float(2 * stats.t.sf(abs(t), dof))
 
 
+def t_test_power(
+    effect: float, runs: int, alpha: float = ALPHA, groups: int = 2
+) -> float:
+    """The power of a two-sided t-test of a contrast of ``groups`` means, ``runs`` each.
+
+    The contrast is a sum of group means with coefficients +1 and -1: two groups is
+    the difference of two means (Student's test), four the interaction contrast of a
+    2x2 design (:func:`interaction_test`). With ``n = runs`` per group and one
+    standard deviation ``sigma`` in all, its estimate has variance
+    ``groups * sigma**2 / n``; at a true contrast of ``effect * sigma`` the t statistic
+    follows the noncentral t with ``groups * (n - 1)`` degrees of freedom and
+    noncentrality ``effect * sqrt(n / groups)``, and the power is its probability
+    beyond the two critical values ``±t_{1-alpha/2}``.
+    """
+    if groups not in (2, 4):
+        raise ValueError(f"groups must be 2 (two means) or 4 (a 2x2 interaction), "
+                         f"got {groups!r}")
+    if runs < 2:
+        raise ValueError(f"runs must be at least 2 per group, got {runs!r}")
+    if not 0 < alpha < 1:
+        raise ValueError(f"alpha must lie in (0, 1), got {alpha!r}")
+    dof = groups * (runs - 1)
+    critical = stats.t.ppf(1 - alpha / 2, dof)
+    shift = abs(float(effect)) * np.sqrt(runs / groups)
+    beyond = stats.nct.sf(critical, dof, shift) + stats.nct.cdf(-critical, dof, shift)
+    return float(beyond)
+
+
+def runs_for_power(
+    effect: float,
+    power: float = 0.8,
+    alpha: float = ALPHA,
+    groups: int = 2,
+    max_runs: int = 1000,
+) -> int | None:
+    """Runs per group for a two-sided t-test of a contrast to reach ``power``.
+
+    Parameters
+    ----------
+    effect
+        The true contrast in standard deviations of one run (its sign does not
+        matter); :func:`t_test_power` gives the power at each number of runs.
+    power, alpha
+        The power wanted, and the test's two-sided level.
+    groups
+        How many group means the contrast has: 2 (two means) or 4 (a 2x2
+        interaction).
+    max_runs
+        The largest number of runs per group tried.
+
+    Returns
+    -------
+    int or None
+        The smallest number of runs per group, at least 2, that reaches ``power``;
+        None if none up to ``max_runs`` does, or the effect is 0 or not finite.
+    """
+    if not 0 < power < 1:
+        raise ValueError(f"power must lie in (0, 1), got {power!r}")
+    effect = abs(float(effect))
+    if not np.isfinite(effect) or effect == 0:
+        t_test_power(1.0, 2, alpha, groups)  # the same errors for bad arguments
+        return None
+    for runs in range(2, max_runs + 1):
+        if t_test_power(effect, runs, alpha, groups) >= power:
+            return runs
+    return None
+
+
 def holm(pvalues) -> np.ndarray:
     """Holm's step-down adjustment of p-values for testing them all at once.
 
